@@ -3,7 +3,7 @@
 The frame path runs entirely on this thread with no queue hop::
 
     frame = glove.read()          # driver: bytes → valid Frame (corrupt frames never get here)
-    est = estimator.estimate(raw) # 15 angles, pattern ratios, confidence
+    est = estimator.estimate_plain(raw)  # 15 angles, pattern ratios, confidence
     pose_pub.put(msgpack)         # express, congestion control DROP: never blocks on subscribers
     monitor.record(t_read, t_est, t_put)
 
@@ -259,7 +259,7 @@ class PortWorker(threading.Thread):
                     raw = frame.raw  # NaN/inf are refused by estimate() below (InputError)
                     raw_m = to_model(raw, frame.extras)  # the model's units (hand.UnitConverter)
                     try:
-                        e = est.estimate(raw_m)
+                        e = est.estimate_plain(raw_m)  # plain lists: cheap to pack
                     except ValueError as err:  # InputError: out of range for this model
                         rejected += 1
                         if rejected in (1, 10, 100) or rejected % 10000 == 0:
@@ -268,15 +268,13 @@ class PortWorker(threading.Thread):
                         e = None
                 if frame is not None and e is not None:
                     t_est = monotonic_ns()
-                    angles = e.angles.tolist()
                     seq = ch.seq
                     raw_list = list(raw)  # glove units, shared by the pose and raw messages
                     payload = {
                         "v": SCHEMA, "glove": gid, "seq": seq, "t_ns": frame.t_wall_ns,
                         "t_mono_ns": frame.t_read_ns, "t_est_ns": t_est, "t_pub_ns": 0,
-                        "angles": angles,
-                        "ratios": dict(zip(patterns, e.ratios.tolist(), strict=True)),
-                        "confidence": float(e.confidence), "raw": raw_list, "cal": ch.cal,
+                        "angles": e.angles, "ratios": dict(zip(patterns, e.ratios, strict=True)),
+                        "confidence": e.confidence, "raw": raw_list, "cal": ch.cal,
                     }
                     if frame.device_seq is not None:
                         payload["device_seq"] = frame.device_seq

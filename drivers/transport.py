@@ -64,10 +64,12 @@ class SerialTransport:
         except (serial.SerialException, OSError, ValueError) as err:
             raise GloveLost(f"{self.url}: port went away ({err})") from err
 
-    def read(self, deadline_ns: int, max_bytes: int = 65536) -> bytes:
+    def read(self, deadline_ns: int, max_bytes: int = 4096) -> bytes:
         """Bytes waiting now, or the first ones to arrive before ``deadline_ns`` (monotonic).
 
-        Returns b"" when the deadline passed with nothing to read. Never blocks past it by more
+        ``max_bytes`` 4096 is what a Linux tty's line discipline buffers (N_TTY_BUF_SIZE); asking
+        for more only makes each read allocate a bigger buffer. Returns b"" when the deadline
+        passed with nothing to read. Never blocks past it by more
         than the scheduler's slack. Raises GloveLost on an I/O error or end of file.
         """
         if self._closed:

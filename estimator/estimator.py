@@ -77,6 +77,17 @@ class Estimate(NamedTuple):
     confidence: float
 
 
+class PlainEstimate(NamedTuple):
+    """One frame's result as plain Python: angles (15 floats, degrees, JOINT_NAMES order),
+    ratios (P floats summing to 1, ``pattern_names`` order), confidence in [0, 1].
+
+    What :meth:`Estimator.estimate_plain` returns: the daemon packs these lists as they are."""
+
+    angles: list[float]
+    ratios: list[float]
+    confidence: float
+
+
 @dataclass(frozen=True)
 class BatchEstimate:
     """Batch result: angles (n, 15), ratios (n, P), confidence (n,)."""
@@ -193,6 +204,14 @@ class Estimator:
         PN = self._PN
         self._B_ll = np.ascontiguousarray(B[:PN, :21])
         self._B_th = np.ascontiguousarray(B[PN:])
+        # estimate_plain: both halves stacked over the batch feature layout (one matvec)
+        ll_rows = np.zeros((PN, B.shape[1]))
+        ll_rows[:, :21] = self._B_ll
+        self._B_plain = np.ascontiguousarray(np.concatenate([ll_rows, self._B_th]))
+        self._F_plain = np.zeros(B.shape[1])
+        self._shift_list = [float(v) for v in self._shift]
+        self._const_list = [float(v) for v in self._const_flat]
+        self._rank_list = [int(v) for v in self._rank_flat]
 
     @staticmethod
     def _put_poly(rows: FloatArray, coef: FloatArray, cols: tuple[int, ...]) -> None:
@@ -285,6 +304,65 @@ class Estimator:
             d_min = -2.0 * (float(ll[k]) - float(self._const_flat[k]))
             k_rank = int(self._rank_flat[k])
         return Estimate(angles, r, core.chi2_sf(d_min, k_rank))
+
+    def estimate_plain(self, raw: Any) -> PlainEstimate:
+        """:meth:`estimate` as plain Python lists: the daemon's per-frame path.
+
+        Same numbers (the tests hold the two to 1e-9), computed with as few numpy calls as
+        possible: the features are built in Python, one matvec gives every log L_pn and every
+        pattern's angles, and eq 5-7 run on the resulting Python floats. A reader thread that
+        sleeps between frames finds numpy's code and data out of cache, and each distinct
+        numpy call then costs tens of microseconds; here there are two (fill, matvec).
+        """
+        try:
+            v0, v1, v2, v3, v4 = raw
+            lo, hi = self.raw_lo, self.raw_hi
+            ok = (lo <= v0 <= hi and lo <= v1 <= hi and lo <= v2 <= hi and lo <= v3 <= hi
+                  and lo <= v4 <= hi)  # false for NaN
+        except (ValueError, TypeError) as err:
+            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
+        if not ok:
+            self._reject(np.array(raw, dtype=np.float64))
+        s0, s1, s2, s3, s4 = self._shift_list
+        u0, u1, u2, u3, u4 = v0 - s0, v1 - s1, v2 - s2, v3 - s3, v4 - s4
+        q0, q1, q2, q3, q4 = u0 * u0, u1 * u1, u2 * u2, u3 * u3, u4 * u4
+        c0, c1, c2, c3, c4 = q0 * u0, q1 * u1, q2 * u2, q3 * u3, q4 * u4
+        feats = [q0, u0 * u1, u0 * u2, u0 * u3, u0 * u4, q1, u1 * u2, u1 * u3, u1 * u4,
+                 q2, u2 * u3, u2 * u4, q3, u3 * u4, q4, u0, u1, u2, u3, u4, 1.0,
+                 c0, c1, c2, c3, c4]  # the batch layout (see _build_batch_matrices)
+        if self._dip_fitted:
+            pw = [c0, c1, c2, c3, c4]
+            for _ in range(6):  # u^4 .. u^9
+                pw = [pw[0] * u0, pw[1] * u1, pw[2] * u2, pw[3] * u3, pw[4] * u4]
+                feats += pw
+        F = self._F_plain
+        F[:] = feats
+        out = (self._B_plain @ F).tolist()
+        P, N = self.P, self.N
+        if self.point_aggregate == "max":
+            lp = [max(out[p * N:(p + 1) * N]) for p in range(P)]  # eq 5
+        else:  # logmeanexp
+            lp = []
+            for p in range(P):
+                row = out[p * N:(p + 1) * N]
+                m = max(row)
+                lp.append(m + math.log(sum(math.exp(v - m) for v in row) / N))
+        top = max(lp)
+        e = [math.exp(v - top) for v in lp]
+        inv = 1.0 / sum(e)
+        r = [v * inv for v in e]  # eq 6
+        base = P * N
+        angles = [0.0] * N_JOINTS
+        for p in range(P):  # eq 7
+            rp = r[p]
+            th = out[base + p * N_JOINTS:base + (p + 1) * N_JOINTS]
+            angles = [a + rp * t for a, t in zip(angles, th, strict=True)]
+        if self.likelihood == "paper" and self._ranks_equal and self.point_aggregate == "max":
+            return PlainEstimate(angles, r, core.chi2_sf(-2.0 * top, self._rank0))
+        ll = out[:base]
+        k = max(range(base), key=ll.__getitem__)
+        d_min = -2.0 * (ll[k] - self._const_list[k])
+        return PlainEstimate(angles, r, core.chi2_sf(d_min, self._rank_list[k]))
 
     def _reject(self, u: FloatArray) -> None:
         if not np.all(np.isfinite(u)):

@@ -233,6 +233,11 @@ def test_fast_path_equals_reference_equations(mode, dip_mode, likelihood, agg):
         np.testing.assert_allclose(one.angles, want_angles[i], atol=1e-7)
         assert one.confidence == pytest.approx(batch.confidence[i], abs=1e-9)
         assert 0.0 <= one.confidence <= 1.0
+        plain = est.estimate_plain(tuple(float(v) for v in S[i]))  # the daemon's path
+        assert type(plain.angles) is list and type(plain.ratios) is list
+        np.testing.assert_allclose(plain.ratios, want_r[i], atol=1e-9)
+        np.testing.assert_allclose(plain.angles, want_angles[i], atol=1e-7)
+        assert plain.confidence == pytest.approx(one.confidence, abs=1e-12)
 
 
 @pytest.mark.parametrize("bad", [
@@ -242,6 +247,8 @@ def test_bad_frames_raise_input_error(bad):
     est = Estimator.from_model(two_pattern_model())
     with pytest.raises(InputError):
         est.estimate(bad)
+    with pytest.raises(InputError):
+        est.estimate_plain(bad)
 
 
 def test_bad_batches_raise_input_error_naming_the_row():
@@ -291,6 +298,9 @@ def test_any_in_range_frame_gives_a_finite_hand(raw):
         b = est.estimate_batch(np.array([raw]))
         np.testing.assert_allclose(b.angles[0], e.angles, rtol=1e-9, atol=1e-6)
         np.testing.assert_allclose(b.ratios[0], e.ratios, atol=1e-9)
+        plain = est.estimate_plain(raw)
+        np.testing.assert_allclose(plain.angles, e.angles, rtol=1e-9, atol=1e-6)
+        np.testing.assert_allclose(plain.ratios, e.ratios, atol=1e-9)
 
 
 def test_extra_coef_adds_its_cubic_of_all_five_sensors_in_both_paths():
@@ -317,4 +327,6 @@ def test_extra_coef_adds_its_cubic_of_all_five_sensors_in_both_paths():
     np.testing.assert_allclose(b1.angles, want, rtol=1e-9, atol=1e-7)
     for k in range(3):
         np.testing.assert_allclose(est.estimate(tuple(S[k])).angles, want[k], rtol=1e-9, atol=1e-7)
+        np.testing.assert_allclose(est.estimate_plain(tuple(S[k])).angles, want[k], rtol=1e-9,
+                                   atol=1e-7)
     assert np.abs(want - b0.angles)[:, [0, 7]].min() > 0  # the case is not vacuous
