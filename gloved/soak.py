@@ -58,6 +58,11 @@ from gloved.soak_subscriber import RECORD_DTYPE, client_config
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 WEST_HOGAN = ROOT.parent / "shared" / "data" / "west_hogan_r2g"
+#: router restarts in the warm-up round of a run long enough to judge memory growth: the
+#: daemon's RSS rose 0.8-1.1 MB over its first 5 Zenoh reconnects, 0.1-0.3 MB over the next 5
+#: and 0.02-0.09 MB over the 5 after (docs/soak.md, "Warm-up"), its Python heap flat throughout
+ROUTER_WARMUP_LONG = 10
+LONG_RUN_S = 20 * 60.0
 #: glove type (the modelling converter's name) per fake protocol
 GLOVE_TYPE = {"dg5-vhand": "dg5-vhand", "lucidgloves": "lucidgloves",
               "5dt-ultra-serial": "5dt-ultra", "5dt-serial": "5dt-ultra"}
@@ -231,6 +236,10 @@ class Soak:
         self.kinds = tuple(k.strip() for k in args.faults.split(",")) if args.faults else \
             sc.FAULT_KINDS
         self.names = [f"glove{i}" for i in range(args.gloves)]
+        if args.router_warmup is not None and args.router_warmup < 1:
+            raise ValueError(f"--router-warmup must be at least 1, got {args.router_warmup}")
+        self.router_warmup = args.router_warmup if args.router_warmup is not None else (
+            ROUTER_WARMUP_LONG if self.duration_s >= LONG_RUN_S else 1)
         self.glove_protocol = {n: self.protocols[i % len(self.protocols)]
                                for i, n in enumerate(self.names)}
         self.work = pathlib.Path(args.workdir or tempfile.mkdtemp(prefix="gloved-soak-"))
@@ -465,6 +474,7 @@ class Soak:
             schedule = soak_faults.plan(
                 self.duration_s, self.every, self.names, seed=a.seed, kinds=self.kinds,
                 warmup_s=a.warmup, tail_s=a.tail, stall_timeout_s=a.stall_timeout,
+                router_warmup=self.router_warmup,
             )
             (self.work / "schedule.json").write_text(
                 json.dumps([pf.__dict__ for pf in schedule], indent=1))
@@ -534,6 +544,7 @@ class Soak:
                 max_reconnect_s=a.max_reconnect, warmup_s=min(300.0, 0.25 * self.duration_s),
                 max_transit_loss=a.max_transit_loss / 100.0,
                 required_faults=self.kinds if a.require_all_faults else (),
+                warmup_counts={"router_restart": self.router_warmup},
             )),
         }
         (self.work / "run.json").write_text(json.dumps(facts, indent=1))
@@ -637,6 +648,10 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--max-reconnect", type=float, default=2.0,
                    help="fail when a replugged glove takes longer to stream again, s (default 2)")
     p.add_argument("--warmup", type=float, default=5.0, help="no faults in the first N s")
+    p.add_argument("--router-warmup", type=int, default=None, metavar="N",
+                   help="router restarts in the warm-up round, before memory growth is judged "
+                   f"(default {ROUTER_WARMUP_LONG} for runs of {LONG_RUN_S / 60:g} min or more, "
+                   "else 1)")
     p.add_argument("--tail", type=float, default=20.0,
                    help="no faults in the last N s, so transient threads settle (default 20)")
     p.add_argument("--max-transit-loss", type=float, default=0.5, metavar="PERCENT",

@@ -30,6 +30,7 @@ Array shapes are given per field; times are ``CLOCK_MONOTONIC`` nanoseconds unle
 from __future__ import annotations
 
 import bisect
+import collections
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
@@ -200,6 +201,9 @@ class Limits:
     #: RSS growth is judged only with at least this much run after warm-up
     min_rss_span_s: float = 600.0
     warmup_s: float = 120.0
+    #: warm-up also lasts until each of these kinds has happened this often (or as often as
+    #: the run has it at all): Zenoh's native memory grows over its first reconnects, then not
+    warmup_counts: dict[str, int] = dataclasses.field(default_factory=dict)
     #: frames written this long before a disconnecting fault may be lost with it
     lost_margin_s: float = 0.5
     #: frames written this long after the first frame received after a (re)connect may be lost
@@ -580,13 +584,15 @@ def check_process(run: SoakRun, limits: Limits) -> tuple[list[Failure], dict[str
     thr = np.array([p.threads for p in s])
     fds = np.array([p.fds for p in s])
     # warm-up: the first warmup_s, and at least until every kind of fault of the run has
-    # happened once (a first huge query or reconnect raises the allocator's high-water mark once)
+    # happened once (a first huge query or reconnect raises the allocator's high-water mark
+    # once), and the kinds of limits.warmup_counts that often
     warm_end = t[0] + int(limits.warmup_s * 1e9)
-    seen: set[str] = set()
-    kinds = {f.kind for f in run.faults}
+    total = collections.Counter(f.kind for f in run.faults)
+    need = {k: min(n, max(1, limits.warmup_counts.get(k, 1))) for k, n in total.items()}
+    seen: collections.Counter[str] = collections.Counter()
     for f in sorted(run.faults, key=lambda f: f.t_start_ns):
-        seen.add(f.kind)
-        if seen == kinds:
+        seen[f.kind] += 1
+        if all(seen[k] >= n for k, n in need.items()):
             warm_end = max(warm_end, f.t_end_ns + 5_000_000_000)
             break
     info["warmup_end_s"] = float((warm_end - t[0]) / 1e9)

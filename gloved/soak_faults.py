@@ -3,8 +3,11 @@
 :func:`plan` draws the whole schedule up front from ``random.Random(seed)``, so a failing soak
 can be re-run fault for fault with the same ``--seed``. Faults are spaced by a uniform draw from
 ``every_s`` (the CLI's ``--fault-every 20-40``) after a warm-up, and none starts in the quiet
-tail. The first faults go through every selected kind once, in a seeded order (so a short run
-still covers each kind when it has room), then kinds are drawn at random.
+tail. The first faults (the warm-up round) go through every selected kind once, in a seeded order
+(so a short run still covers each kind when it has room), with ``router_restart`` repeated
+``router_warmup`` times in that round; then kinds are drawn at random. The repeats exist because
+Zenoh's reconnect machinery in the daemon grows its native memory over its first few reconnects
+and then stays flat (docs/soak.md, "Warm-up"); a long run judges memory growth after them.
 
 Kinds (see :data:`gloved.soak_checker.FAULT_EFFECTS` for what each does to the glove link):
 
@@ -89,6 +92,7 @@ def plan(
     warmup_s: float = 5.0,
     tail_s: float = 5.0,
     stall_timeout_s: float = 2.0,
+    router_warmup: int = 1,
 ) -> list[PlannedFault]:
     """The fault schedule of a run of ``duration_s`` seconds (see the module docstring)."""
     unknown = [k for k in kinds if k not in FAULT_KINDS]
@@ -97,7 +101,11 @@ def plan(
     if not gloves:
         raise ValueError("need at least one glove")
     rng = random.Random(seed)
+    if router_warmup < 1:
+        raise ValueError(f"router_warmup must be at least 1, got {router_warmup}")
     first = list(kinds)
+    if "router_restart" in first:
+        first += ["router_restart"] * (router_warmup - 1)
     rng.shuffle(first)
     out: list[PlannedFault] = []
     t = warmup_s

@@ -234,6 +234,26 @@ def test_process_growth_is_judged_only_after_warmup_over_a_long_enough_span():
     assert rep.passed and rep.process["rss_growth_judged"] is False
 
 
+def test_warm_up_lasts_until_the_router_restarts_of_the_warm_up_round_are_done():
+    sent = sent_log()
+    minute = 60 * 10**9
+    run = soak_run(sent, received(sent, list(range(sent.n))))
+    hup = T0 + 30 * minute
+    run.faults = [sc.Fault("router_restart", None, T0 + k * minute, T0 + k * minute + MS)
+                  for k in range(1, 6)] + [sc.Fault("sighup", None, hup, hup)]
+    ts = np.linspace(0, 40 * minute, 200).astype(np.int64)
+    run.proc = [sc.ProcSample(int(T0 + t), 40_000, 12, 20) for t in ts]
+    once = sc.check(run, sc.Limits(warmup_s=0.0)).process["warmup_end_s"]
+    three = sc.check(run, sc.Limits(warmup_s=0.0, warmup_counts={"router_restart": 3}))
+    more = sc.check(run, sc.Limits(warmup_s=0.0, warmup_counts={"router_restart": 99}))
+    assert once == pytest.approx(30 * 60 + 5, abs=1)  # every kind once: the sighup at 30 min
+    assert three.process["warmup_end_s"] == pytest.approx(once)  # the sighup comes later still
+    run.faults = run.faults[:5]
+    assert sc.check(run, sc.Limits(warmup_s=0.0, warmup_counts={"router_restart": 3})).process[
+        "warmup_end_s"] == pytest.approx(3 * 60 + 5, abs=1)
+    assert more.process["warmup_end_s"] == pytest.approx(once)  # as often as the run has it
+
+
 def test_sent_records_mark_the_frame_a_corrupted_copy_was_made_of():
     rec = np.zeros(6, SENT_DTYPE)
     kinds = ["frame", "garbage", "bad_checksum", "frame", "truncated", "frame"]

@@ -36,6 +36,16 @@ def test_the_schedule_is_seeded_spaced_and_covers_every_kind_first():
             assert f.params["s"] > 2.0
 
 
+def test_a_long_run_repeats_the_router_restart_in_its_warm_up_round():
+    n = len(FAULT_KINDS) + 9
+    a = soak_faults.plan(1800, (20, 40), ["glove0", "glove1"], seed=1, router_warmup=10)
+    first = [f.kind for f in a[:n]]
+    assert set(first) == set(FAULT_KINDS) and first.count("router_restart") == 10
+    assert a[n - 1].at_s < 1800 / 2  # the warm-up round leaves most of the run to judge
+    with pytest.raises(ValueError, match="at least 1"):
+        soak_faults.plan(60, (7, 9), ["glove0"], router_warmup=0)
+
+
 def test_options_are_parsed_or_refused_with_the_fix():
     assert soak.parse_duration("30m") == 1800
     assert soak.parse_duration("1h30m") == 5400
