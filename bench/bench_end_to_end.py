@@ -7,7 +7,11 @@ write time of the same frame (matched by the glove's frame counter, ``device_seq
 CLOCK_MONOTONIC is system-wide, so the two are comparable. Also measured: CPU of the gloved
 process (all its threads, Zenoh's included) as % of one core, and its resident memory.
 
-    python bench/bench_end_to_end.py [--seconds 10] [--fast-seconds 5]
+    python bench/bench_end_to_end.py [--seconds 10] [--fast-seconds 5] [--repeats 2]
+
+The 100 Hz figures pool ``--repeats`` runs with the default transport alternated with as many
+with ``[zenoh] lowlatency = true`` (daemon and subscriber), so both see the same drift of the
+machine's speed.
 
 Prints Markdown rows ``| benchmark | figure | target |`` (collected by bench/run_all.py).
 Targets (issue 5): 100 Hz p50 ≤ 0.45 ms, p99 ≤ 1.0 ms; 1 kHz no loss, p99 ≤ 1.0 ms;
@@ -94,23 +98,31 @@ def pct(sorted_ns: list[int], q: float) -> float:
     return sorted_ns[i] / 1e6
 
 
-def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
+def measure(rate: float, seconds: float, tmp: pathlib.Path,
+            lowlatency: bool = False) -> dict[str, Any]:
     import zenoh
 
+    from gloved.daemon.config import enable_lowlatency
+
     log_path = tmp / f"fake-{rate:g}.log"
+    config = tmp / "gloved.toml"
+    config.write_text(f"[zenoh]\nlowlatency = {str(lowlatency).lower()}\n")
     fake = subprocess.Popen([sys.executable, __file__, "--fake", str(rate), str(log_path)],
                             stdout=subprocess.PIPE, text=True, cwd=ROOT)
     assert fake.stdout is not None
     path = fake.stdout.readline().strip()
     ep = f"tcp/127.0.0.1:{free_port()}"
     daemon = subprocess.Popen(
-        [sys.executable, "-m", "gloved.daemon.main", "--port", f"vhand:{path}", "--listen", ep,
+        [sys.executable, "-m", "gloved.daemon.main", "--config", str(config),
+         "--port", f"vhand:{path}", "--listen", ep,
          "--no-calibrate", "--profile-dir", str(tmp / "profiles"), "--log-level", "warning"],
         cwd=ROOT, stderr=subprocess.PIPE, text=True)
     conf = zenoh.Config()
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("listen/endpoints", "[]")
     conf.insert_json5("connect/endpoints", json.dumps([ep]))
+    if lowlatency:
+        enable_lowlatency(conf)
     received: list[tuple[int, bytes]] = []
     mono = time.monotonic_ns
 
@@ -157,13 +169,30 @@ def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
     missing = (dev[-1] - dev[0] + 1 - len(set(dev))) if dev else 0
     out_of_order = sum(1 for a, b in itertools.pairwise(dev) if b <= a)
     return {
-        "rate": rate, "frames": len(window), "p50_ms": pct(lat, 0.50), "p99_ms": pct(lat, 0.99),
-        "max_ms": lat[-1] / 1e6 if lat else float("nan"), "missing": missing,
-        "out_of_order": out_of_order, "cpu_pct": 100 * (cpu1 - cpu0) / (t1 - t0), "rss_mb": rss,
-        "seg_p50_ms": (pct(seg_read, 0.5), pct(seg_daemon, 0.5), pct(seg_zenoh, 0.5)),
-        "seg_p99_ms": (pct(seg_read, 0.99), pct(seg_daemon, 0.99), pct(seg_zenoh, 0.99)),
-        "load": os.getloadavg()[0],
+        "rate": rate, "frames": len(window), "lat": lat, "segs": (seg_read, seg_daemon, seg_zenoh),
+        "missing": missing, "out_of_order": out_of_order,
+        "cpu_pct": 100 * (cpu1 - cpu0) / (t1 - t0), "rss_mb": rss, "load": os.getloadavg()[0],
         "threads_pct": {k: 100 * (th1[k] - th0[k]) / (t1 - t0) for k in th0},
+    }
+
+
+def pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """Runs of one setting as one: frames pooled for the percentiles, CPU and load averaged."""
+    lat = sorted(x for r in runs for x in r["lat"])
+    segs = [sorted(x for r in runs for x in r["segs"][i]) for i in range(3)]
+    n = len(runs)
+    return {
+        "frames": sum(r["frames"] for r in runs), "runs": n,
+        "p50_ms": pct(lat, 0.50), "p99_ms": pct(lat, 0.99),
+        "max_ms": lat[-1] / 1e6 if lat else float("nan"),
+        "missing": sum(r["missing"] for r in runs),
+        "out_of_order": sum(r["out_of_order"] for r in runs),
+        "cpu_pct": sum(r["cpu_pct"] for r in runs) / n, "rss_mb": max(r["rss_mb"] for r in runs),
+        "seg_p50_ms": tuple(pct(x, 0.5) for x in segs),
+        "seg_p99_ms": tuple(pct(x, 0.99) for x in segs),
+        "load": sum(r["load"] for r in runs) / n,
+        "threads_pct": {k: sum(r["threads_pct"][k] for r in runs) / n
+                        for k in runs[0]["threads_pct"]},
     }
 
 
@@ -173,38 +202,47 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="100 Hz measurement window")
     ap.add_argument("--fast-seconds", type=float, default=5.0, help="1 kHz measurement window")
+    ap.add_argument("--repeats", type=int, default=2,
+                    help="100 Hz runs per transport, alternated (the machine's speed drifts)")
     args = ap.parse_args()
     import tempfile
 
+    runs: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
     with tempfile.TemporaryDirectory() as d:
-        slow = measure(100.0, args.seconds, pathlib.Path(d))
-        fast = measure(1000.0, args.fast_seconds, pathlib.Path(d))
-    print(f"100 Hz: {slow}", file=sys.stderr)
-    print(f"1 kHz: {fast}", file=sys.stderr)
+        for _ in range(args.repeats):
+            for low in (False, True):
+                runs[low].append(measure(100.0, args.seconds, pathlib.Path(d), low))
+        fast = pooled([measure(1000.0, args.fast_seconds, pathlib.Path(d))])
+    slow, slow_ll = pooled(runs[False]), pooled(runs[True])
+    for label, res in (("100 Hz", slow), ("100 Hz lowlatency", slow_ll), ("1 kHz", fast)):
+        print(f"{label}: " + str({k: v for k, v in res.items()}), file=sys.stderr)
     print("| benchmark | figure | target |")
     print("|---|---|---|")
-    print(f"| end to end 100 Hz: fake byte → subscriber, p50 | {slow['p50_ms']:.3f} ms "
-          "| ≤ 0.45 ms |")
-    print(f"| end to end 100 Hz: p99 (max {slow['max_ms']:.2f} ms, {slow['frames']} frames) | "
-          f"{slow['p99_ms']:.3f} ms | ≤ 1.0 ms |")
+    for tag, res in (("", slow), (", `[zenoh] lowlatency = true`", slow_ll)):
+        print(f"| end to end 100 Hz{tag}: fake byte → subscriber, p50 | "
+              f"{res['p50_ms']:.3f} ms | ≤ 0.45 ms |")
+        print(f"| end to end 100 Hz{tag}: p99 (max {res['max_ms']:.2f} ms, {res['frames']} "
+              f"frames in {res['runs']} runs) | {res['p99_ms']:.3f} ms | ≤ 1.0 ms |")
     print(f"| end to end 1 kHz: p50 | {fast['p50_ms']:.3f} ms | - |")
     print(f"| end to end 1 kHz: p99 (max {fast['max_ms']:.2f} ms) | {fast['p99_ms']:.3f} ms "
           f"| ≤ 1.0 ms |")
     print(f"| end to end 1 kHz: frames lost / out of order of {fast['frames']} | "
           f"{fast['missing']} / {fast['out_of_order']} | 0 / 0 |")
-    for label, res in (("100 Hz", slow), ("1 kHz", fast)):
+    for label, res in (("100 Hz", slow), ("100 Hz lowlatency", slow_ll), ("1 kHz", fast)):
         r, d, z = res["seg_p50_ms"]
         r99, d99, z99 = res["seg_p99_ms"]
         print(f"| {label} breakdown p50 (p99): pty write→driver read / read→put / "
               f"put→callback | {r:.3f} ({r99:.2f}) / {d:.3f} ({d99:.2f}) / {z:.3f} ({z99:.2f}) ms "
               "| - |")
-    print(f"| gloved CPU, one glove at 100 Hz | {slow['cpu_pct']:.1f} % of a core | ≤ 3 % |")
-    split = ", ".join(f"{k} {v:.1f} %" for k, v in slow["threads_pct"].items())
-    print(f"| gloved CPU at 100 Hz by thread | {split} | - |")
+    for tag, res in (("", slow), (", lowlatency", slow_ll)):
+        split = ", ".join(f"{k} {v:.1f} %" for k, v in res["threads_pct"].items())
+        print(f"| gloved CPU, one glove at 100 Hz{tag} | {res['cpu_pct']:.1f} % of a core "
+              f"({split}) | ≤ 3 % |")
     print(f"| gloved CPU, one glove at 1 kHz | {fast['cpu_pct']:.1f} % of a core | - |")
     print(f"| machine load during the runs (1-min load average, {os.cpu_count()} cores) | "
-          f"{slow['load']:.1f} / {fast['load']:.1f} | - |")
-    print(f"| gloved resident memory | {max(slow['rss_mb'], fast['rss_mb']):.0f} MB | ≤ 150 MB |")
+          f"{slow['load']:.1f} / {slow_ll['load']:.1f} / {fast['load']:.1f} | - |")
+    rss = max(slow["rss_mb"], slow_ll["rss_mb"], fast["rss_mb"])
+    print(f"| gloved resident memory | {rss:.0f} MB | ≤ 150 MB |")
     return 0
 
 

@@ -118,6 +118,7 @@ SCHEMA: dict[str, dict[str, Opt]] = {
         "listen": Opt(list, [DEFAULT_ENDPOINT], _endpoints, f'listen = ["{DEFAULT_ENDPOINT}"]'),
         "connect": Opt(list, [], _endpoints, 'connect = ["tcp/192.168.1.10:7447"]'),
         "multicast_scouting": Opt(bool, False, None, "multicast_scouting = false"),
+        "lowlatency": Opt(bool, False, None, "lowlatency = true"),
         "config_file": Opt(str, "", None, 'config_file = "/etc/gloved/zenoh.json5"'),
     },
 }
@@ -264,6 +265,8 @@ def zenoh_config(cfg: Config, *, for_client: bool = False) -> Any:
     def applies(name: str) -> bool:
         return not path or ("zenoh", name) in cfg.explicit
 
+    if z["lowlatency"] and applies("lowlatency"):
+        enable_lowlatency(conf)
     if for_client:
         conf.insert_json5("mode", json.dumps("client" if z["mode"] == "client" else "peer"))
         conf.insert_json5("scouting/multicast/enabled", json.dumps(z["multicast_scouting"]))
@@ -291,6 +294,20 @@ def zenoh_config(cfg: Config, *, for_client: bool = False) -> Any:
     if applies("connect"):
         conf.insert_json5("connect/endpoints", json.dumps(z["connect"]))
     return conf
+
+
+def enable_lowlatency(conf: Any) -> None:
+    """Zenoh's low-latency unicast transport on ``conf`` (``[zenoh] lowlatency = true``).
+
+    Zenoh requires QoS off for it. A link uses it only when both ends enable it (else Zenoh
+    falls back to its normal transport). It writes each message on the publishing thread
+    (``zenoh-transport/src/unicast/lowlatency/link.rs``: ``block_in_place`` around
+    ``write_all``), so there is no tx thread to wake, but also no congestion control and no
+    priorities: a subscriber that stops reading stalls the publisher (measured here: a put
+    blocked 18 s behind a subscriber stuck in its callback).
+    """
+    conf.insert_json5("transport/unicast/lowlatency", "true")
+    conf.insert_json5("transport/unicast/qos/enabled", "false")
 
 
 def _loopback(endpoint: str) -> str:

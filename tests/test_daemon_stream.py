@@ -174,3 +174,46 @@ def test_a_slow_subscriber_never_slows_the_reader(tmp_path: pathlib.Path) -> Non
     assert got[: sent_until - got[0]] == list(range(got[0], sent_until)), "frames lost"
     rate = sum(w["frames"] for w in windows[1:]) / sum(w["window_s"] for w in windows[1:])
     assert rate > 900, rate
+
+
+def test_lowlatency_streams_to_lowlatency_and_to_default_subscribers(
+        tmp_path: pathlib.Path) -> None:
+    """``[zenoh] lowlatency = true``: a subscriber that enables it too and one that does not
+    (its link falls back to the normal transport) both get every pose, in order."""
+    import zenoh
+    from daemon_helpers import decode, zenoh_session
+
+    from gloved.daemon.config import enable_lowlatency
+
+    models = tmp_path / "models"
+    make_test_model(models)
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    config = tmp_path / "gloved.toml"
+    config.write_text("[zenoh]\nlowlatency = true\n")
+    got: dict[str, list[int]] = {"lowlatency": [], "default": []}
+    sessions = []
+    with FakeGlove(VHandFake(glove_id=7), rate_hz=100.0) as fake:
+        fake.start()
+        with gloved(["--config", str(config), "--listen", ep, "--port", f"vhand:{fake.path}",
+                     "--model-dir", str(models), "--profile-dir", str(tmp_path / "profiles"),
+                     "--no-calibrate"]) as daemon:
+            try:
+                conf = zenoh.Config()
+                conf.insert_json5("scouting/multicast/enabled", "false")
+                conf.insert_json5("listen/endpoints", "[]")
+                conf.insert_json5("connect/endpoints", f'["{ep}"]')
+                enable_lowlatency(conf)
+                for name, session in (("lowlatency", zenoh.open(conf)),
+                                      ("default", zenoh_session(ep))):
+                    sessions.append(session)
+                    session.declare_subscriber(
+                        "gloved/*/pose", lambda s, n=name: got[n].append(decode(s)["seq"]))
+                assert wait_for(lambda: min(len(v) for v in got.values()) >= 150, 20), (
+                    {k: len(v) for k, v in got.items()}, daemon.log)
+            finally:
+                for session in sessions:
+                    session.close()
+            rc, _ = daemon.terminate()
+    assert rc == 0, daemon.log
+    for name, seqs in got.items():
+        assert seqs == list(range(seqs[0], seqs[0] + len(seqs))), name
