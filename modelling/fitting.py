@@ -36,10 +36,11 @@ MODE_OF: dict[str, str] = {
 ADAPT = ("recorded", "calibrate", "size", "none")
 PERSONS = ("pooled", "size-proxy")
 #: what ``--improved`` adds per glove type, beyond the shared options: chosen by greedy forward
-#: selection, leave-one-subject-out on West & Hogan subjects 1-3 only, 0.1 degree threshold
+#: selection, leave-one-subject-out on West & Hogan subjects 1-4 (all that shared/ has; the
+#: project keeps subjects 5-7 out as its held-out test), 0.05 degree threshold
 #: (``python -m gloved.modelling.select``; docs/modelling.md)
 IMPROVED_BY_GLOVE: dict[str, dict[str, float]] = {
-    "5dt-ultra": {"unseen_all_five": 0.3},
+    "5dt-ultra": {"guard": 0.1, "hold": 1.0},
     "dg5-vhand": {"hold": 1.0, "unseen_all_five": 0.3},
 }
 
@@ -89,9 +90,9 @@ class FitOptions:
     def improved(cls, glove_type: str | None = None, **changes: object) -> FitOptions:
         """The measured best of the options (docs/modelling.md): fitted DIP on the estimated
         PIP, other patterns' samples borrowed at weight 2, thumb CMC by its median; for a glove
-        in :data:`IMPROVED_BY_GLOVE` also its extra options (thumb CMC from all five sensors;
-        DG5 VHand: the hold too). Chosen by leave-one-subject-out on West & Hogan subjects 1-3
-        only (:mod:`gloved.modelling.select`)."""
+        in :data:`IMPROVED_BY_GLOVE` also its extra options (5DT: the guard and the hold; DG5
+        VHand: the hold and thumb CMC from all five sensors). Chosen by leave-one-subject-out on
+        West & Hogan subjects 1-4 (:mod:`gloved.modelling.select`)."""
         base = cls(dip_mode="fitted", borrow=2.0, unseen_median=True, dip_on_estimate=True)
         extra = IMPROVED_BY_GLOVE.get(glove_type or "", {})
         return dataclasses.replace(base, **{**extra, **changes})  # type: ignore[arg-type]
@@ -118,8 +119,8 @@ class FitOptions:
         group = parser.add_argument_group("beyond the paper (off by default)")
         group.add_argument("--improved", action="store_true",
                            help="the measured best: --dip fitted --borrow 2 --unseen-median "
-                           "--dip-on-estimate, plus --unseen-all-five 0.3 (5DT, DG5) and "
-                           "--hold 1 (DG5)")
+                           "--dip-on-estimate, plus --hold 1 (5DT, DG5), --guard 0.1 (5DT) and "
+                           "--unseen-all-five 0.3 (DG5)")
         group.add_argument("--borrow", type=float, default=0.0, metavar="W",
                            help="weight of the other patterns' samples in each pattern's curves "
                            "(keeps extrapolated cubics sane; 0 = paper)")
@@ -162,6 +163,7 @@ class FitOptions:
                 dip_on_estimate=True,
                 unseen_all_five=args.unseen_all_five or extra.get("unseen_all_five", 0.0),
                 hold=args.hold or extra.get("hold", 0.0),
+                guard=args.guard or extra.get("guard", 0.0),
             )  # fmt: skip
         return options
 

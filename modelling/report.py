@@ -427,8 +427,9 @@ def real_data(data_dir: pathlib.Path, out_dir: pathlib.Path) -> str:
         "![comparison](fig-real-comparison.png) grey: paper, red: improved, blue: baseline; "
         "per glove and test subject (gridlines every 5°)", "",
         "### Each option (overall MAE per held-out subject 1-4 and mean)", "",
-        "First column: the selection criterion, leave-one-subject-out within subjects 1-3 only "
-        "(mean of the three folds); `--improved` keeps what lowers it, never looking at "
+        "Last column (mean of s1-s4, leave-one-subject-out over subjects 1-4): the criterion "
+        "`--improved` is chosen by (gloved.modelling.select). First column: leave-one-subject-"
+        "out within subjects 1-3 only, the criterion until 2026-12-13, which never looked at "
         "subject 4. Guard = clamped guard points over the raw range in every cubic.", "",
         markdown_table(ablation_rows, ["LOSO on 1-3", "s1", "s2", "s3", "s4", "mean"], 2), "",
         markdown_table(smooth_rows, ["overall, train 1-3 / test 4"], 2), "",

@@ -1,16 +1,16 @@
 """How ``--improved`` was chosen: greedy forward selection by leave-one-subject-out on the
-training subjects only (West & Hogan subjects 1-3; subject 4 is never looked at).
+West & Hogan subjects in shared/ (1-4; the project keeps subjects 5-7 out as its held-out test).
 
 Start from the shared improved options (fitted DIP on the estimated PIP, borrow 2, CMC median);
 at each step try adding each candidate option, score every candidate by the mean 15-joint MAE of
-leave-one-subject-out within the pool (fit on two subjects pooled, test on the third), and keep
-the best one if it lowers that mean by at least ``--threshold`` degrees (0.1: differences below
-that are noise between folds); stop when none does. Nothing is written (the recordings' licence
-is unknown): the path goes to stdout, and the result is typed into
+leave-one-subject-out within the pool (fit on the others pooled, test on the one left out), and
+keep the best one if it lowers that mean by at least ``--threshold`` degrees (0.05: smaller
+differences are noise between folds); stop when none does. Nothing is written (the recordings'
+licence is unknown): the path goes to stdout, and the result is typed into
 :data:`gloved.modelling.fitting.IMPROVED_BY_GLOVE` by hand.
 
-    python -m gloved.modelling.select                  # both modes, pool 1,2,3
-    python -m gloved.modelling.select --glove 5dt-ultra --pool 2,3,4
+    python -m gloved.modelling.select                  # both modes, pool 1,2,3,4
+    python -m gloved.modelling.select --glove 5dt-ultra --pool 1,2,3 --threshold 0.1
 """
 
 from __future__ import annotations
@@ -63,7 +63,7 @@ def _score(subjects: dict[int, list[RecordedTrial]], mode: str, changes: dict[st
 
 
 def greedy(subjects: dict[int, list[RecordedTrial]], mode: str, pool: Sequence[int],
-           threshold: float = 0.1) -> tuple[dict[str, object], list[str]]:  # fmt: skip
+           threshold: float = 0.05) -> tuple[dict[str, object], list[str]]:  # fmt: skip
     """(chosen changes, log lines) of the forward selection described in the module docstring."""
     chosen: dict[str, object] = {}
     best = _score(subjects, mode, chosen, pool)
@@ -93,8 +93,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("--data", type=pathlib.Path, default=DEFAULT_DATA)
     parser.add_argument("--glove", choices=MODES, action="append")
-    parser.add_argument("--pool", default="1,2,3", help="training subjects (default 1,2,3)")
-    parser.add_argument("--threshold", type=float, default=0.1, metavar="DEG")
+    parser.add_argument("--pool", default="1,2,3,4",
+                        help="subjects to cross-validate on (default 1,2,3,4)")
+    parser.add_argument("--threshold", type=float, default=0.05, metavar="DEG",
+                        help="smallest gain in mean MAE that keeps an option (default 0.05)")
     args = parser.parse_args(argv)
     if not (args.data / "subject1.csv").exists():
         print(f"select: no West & Hogan recordings at {args.data}", file=sys.stderr)

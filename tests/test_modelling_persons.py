@@ -43,7 +43,7 @@ def test_proxy_follows_the_closed_hand_total_and_makes_eq19_exact(unsized):
 
 
 def test_shrink_one_gives_the_pooled_curves_and_zero_the_own(unsized):
-    base = FitOptions.improved("5dt-ultra", n_points=20)
+    base = FitOptions.improved("5dt-ultra", n_points=20, unseen_all_five=0.3)  # + extra_coef
     own = fit_recordings(unsized, "5dt-ultra", dataclasses.replace(base, persons="size-proxy"))
     full = fit_recordings(unsized, "5dt-ultra",
                           dataclasses.replace(base, persons="size-proxy", shrink=1.0))
@@ -84,7 +84,11 @@ def test_fit_arguments_carry_the_persons_options():
     FitOptions.add_arguments(parser)
     opts = FitOptions.from_args(parser.parse_args(["--improved", "--persons", "size-proxy",
                                                    "--shrink", "0.5"]))
-    assert (opts.persons, opts.shrink, opts.unseen_all_five) == ("size-proxy", 0.5, 0.3)
+    assert (opts.persons, opts.shrink, opts.guard, opts.hold) == ("size-proxy", 0.5, 0.1, 1.0)
+    assert opts == FitOptions.improved("5dt-ultra", persons="size-proxy", shrink=0.5)
+    dg5 = FitOptions.from_args(parser.parse_args(["--improved", "--glove", "dg5-vhand"]))
+    assert dg5 == FitOptions.improved("dg5-vhand")
+    assert (dg5.unseen_all_five, dg5.hold, dg5.guard) == (0.3, 1.0, 0.0)
     assert FitOptions.from_args(parser.parse_args([])).persons == "pooled"
 
 

@@ -50,13 +50,10 @@ def test_measured_bound_on_people_not_in_training(real_data_dir):
     assert mean("dg5-vhand", "improved") <= compare.PAPER_TABLE_III_AVERAGE - 0.5
     assert all(folds["dg5-vhand", k].improved.overall < folds["dg5-vhand", k].baseline.overall
                for k in compare.SUBJECTS)
-    # 5DT mode (--improved: + CMC from all five, chosen on subjects 1-3 only): below the baseline
-    # in 3 of 4 folds, about level with it on average; NOT in the train 1-3 / test 4 fold (the
-    # known miss, docs/modelling.md "What limits it")
-    wins = sum(folds["5dt-ultra", k].improved.overall < folds["5dt-ultra", k].baseline.overall
+    # 5DT mode (--improved: + guard 0.1, hold 1, chosen by LOSO on subjects 1-4): below the
+    # baseline in every fold and on average (small margins in folds 3 and 4: docs/modelling.md)
+    assert all(folds["5dt-ultra", k].improved.overall < folds["5dt-ultra", k].baseline.overall
                for k in compare.SUBJECTS)
-    assert wins >= 3
-    assert mean("5dt-ultra", "improved") < mean("5dt-ultra", "baseline") + 0.3
-    assert folds["5dt-ultra", 4].improved.overall < folds["5dt-ultra", 4].baseline.overall + 2.0
+    assert mean("5dt-ultra", "improved") < mean("5dt-ultra", "baseline") - 0.2
     # the paper's path stays far behind on these recordings (eq 1 against this DIP, issue 3)
     assert mean("dg5-vhand", "paper") > mean("dg5-vhand", "improved") + 4.0
