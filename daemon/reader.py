@@ -14,6 +14,7 @@ arrive from the Zenoh queryable as a flag the thread picks up on its next frame.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import os
 import threading
@@ -101,6 +102,21 @@ class PortWorker(threading.Thread):
         self._warned_ns = -WARN_EVERY_NS
         #: monotonic ns of the frame loop's last turn; 0 while not in the loop (watchdog)
         self.beat_ns = 0
+        #: the last estimator built, kept across reconnects: ((model, calibration JSON), est)
+        self._est_cache: tuple[tuple[int, str], Any] | None = None
+
+    def _estimator(self, model: Any, calibration: dict[str, Any] | None) -> Any:
+        """``hand.make_estimator``, reused while the model and calibration stay the same: a
+        glove that reconnects (unplug, stall) gets its estimator back instead of a rebuilt one
+        (its arrays are a few hundred kB that would otherwise be freed and reallocated, amid the
+        other threads' allocations, at every reconnect)."""
+        key = (id(model), json.dumps(calibration, sort_keys=True, default=repr))
+        cached = self._est_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        est = hand.make_estimator(model, calibration)
+        self._est_cache = (key, est)
+        return est
 
     # ---------------------------------------------------------------------------- lifetime
     def quit(self) -> None:
@@ -202,12 +218,12 @@ class PortWorker(threading.Thread):
         profile, problem = store.load(ch.user, ch.glove)
         if profile is not None:
             try:
-                est = hand.make_estimator(model, profile.calibration)
+                est = self._estimator(model, profile.calibration)
             except ValueError as err:  # valid JSON, but not usable with this model
                 problem = store.set_aside(ch.user, ch.glove, f"not usable with the model: {err}")
                 profile = None
         if profile is None:
-            est = hand.make_estimator(model, None)
+            est = self._estimator(model, None)
         ch.profile = profile
         ch.cal = "user" if profile else "default"
         ch.publish_status("IDENTIFIED", f"{info.name or info.protocol} ({info.hand} hand), "
@@ -336,13 +352,13 @@ class PortWorker(threading.Thread):
             ch.profile = profile
             ch.cal = "user"
             ch.publish_status("STREAMING", f"using the profile of user {ch.user}")
-            return hand.make_estimator(model, profile.calibration), None
+            return self._estimator(model, profile.calibration), None
         ch.profile = None
         if self.cfg["calibration"]["auto"]:
-            return hand.make_estimator(model, None), self._start_ritual(ch, info, None, problem)
+            return self._estimator(model, None), self._start_ritual(ch, info, None, problem)
         ch.cal = "default"
         ch.publish_status("STREAMING", f"no profile for user {ch.user}: default hand size")
-        return hand.make_estimator(model, None), None
+        return self._estimator(model, None), None
 
     def _idle_until_lost(self, glove: Glove) -> None:
         while not self._stopping():
@@ -417,7 +433,7 @@ class PortWorker(threading.Thread):
                 cal = hand.calibrate(model, ritual.neutral, ritual.closed)
                 profile = Profile(user, ch.glove, info.glove_type, time.time_ns(), cal)
                 path = self.profiles().save(profile)
-                new_est = hand.make_estimator(model, cal)
+                new_est = self._estimator(model, cal)
             except (ValueError, OSError) as err:
                 ch.error = f"calibration could not be used: {err}"
                 log.error("%s: %s", ch.glove, ch.error)

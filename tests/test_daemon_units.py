@@ -6,6 +6,7 @@ import json
 import os
 import pathlib
 
+import numpy as np
 import pytest
 
 from gloved.daemon.latency import LatencyMonitor, percentile_nearest_rank, stage_summary
@@ -137,3 +138,25 @@ def test_percentiles_and_latency_warning() -> None:
     assert rep["stages"]["total"]["max"] == 2_000_000
     assert rep["warning"] and "above the bound" in rep["warning"]
     assert mon.report(t0 + 2 * S, 100.0)["frames"] == 0
+
+
+def test_a_reconnecting_reader_gets_its_estimator_back(tmp_path: pathlib.Path) -> None:
+    """PortWorker._estimator: the same model and calibration give the same Estimator object
+    (no rebuild at every reconnect); another calibration or model gives a new one."""
+    from daemon_helpers import make_test_model
+
+    from gloved.daemon import hand
+    from gloved.daemon.reader import PortWorker
+    from gloved.estimator import Model
+
+    model = Model.load(make_test_model(tmp_path))
+    worker = PortWorker.__new__(PortWorker)  # only the cache is exercised
+    worker._est_cache = None
+    default = worker._estimator(model, None)
+    assert worker._estimator(model, None) is default
+    cal = hand.calibrate(model, model.raw_min + 0.1 * (model.raw_max - model.raw_min) * np.ones(5),
+                         model.raw_min + 0.8 * (model.raw_max - model.raw_min) * np.ones(5))
+    mine = worker._estimator(model, cal)
+    assert mine is not default and mine.hand_size_cm == pytest.approx(cal["h_size_cm"])
+    assert worker._estimator(model, json.loads(json.dumps(cal))) is mine  # same values
+    assert worker._estimator(Model.load(make_test_model(tmp_path)), cal) is not mine
