@@ -44,10 +44,13 @@ def frames(model: Model, n: int, seed: int = 0) -> np.ndarray:
     return np.clip(mu[rng.integers(0, len(mu), n)] + rng.normal(0, 30.0, (n, 5)), 0, 4095)
 
 
-def single_frame(est: Estimator, S: np.ndarray, calls: int = 40000) -> tuple[float, float]:
-    """Median and p99 in microseconds of est.estimate over ``calls`` frames (5 repeats' best)."""
+def single_frame(est: Estimator, S: np.ndarray, calls: int = 40000,
+                 plain: bool = False) -> tuple[float, float]:
+    """Median and p99 in microseconds of est.estimate (``plain``: est.estimate_plain, the
+    daemon's path) over ``calls`` frames (5 repeats' best)."""
+    fn = est.estimate_plain if plain else est.estimate
     for s in S[:2000]:
-        est.estimate(s)
+        fn(s)
     rows = [tuple(s) for s in S[:calls].tolist()]  # drivers give Frame.raw as a float tuple
     best_med, best_p99 = float("inf"), float("inf")
     clock = time.perf_counter_ns
@@ -56,13 +59,36 @@ def single_frame(est: Estimator, S: np.ndarray, calls: int = 40000) -> tuple[flo
         times = []
         for s in rows:
             t0 = clock()
-            est.estimate(s)
+            fn(s)
             times.append(clock() - t0)
         gc.enable()
         times.sort()
         best_med = min(best_med, times[len(times) // 2] / 1e3)
         best_p99 = min(best_p99, times[int(len(times) * 0.99)] / 1e3)
     return best_med, best_p99
+
+
+def after_idle(est: Estimator, S: np.ndarray, calls: int = 500, idle_s: float = 0.01,
+               plain: bool = True) -> tuple[float, float]:
+    """Median and p99 in microseconds of est.estimate_plain (else est.estimate and its lists,
+    what the daemon did before) when each call follows ``idle_s`` asleep, as a reader thread's
+    does between frames at 100 Hz (its caches gone cold)."""
+    def fn(s: tuple[float, ...]) -> object:
+        if plain:
+            return est.estimate_plain(s)
+        e = est.estimate(s)
+        return e.angles.tolist(), e.ratios.tolist()
+
+    rows = [tuple(s) for s in S[:calls].tolist()]
+    clock = time.perf_counter_ns
+    times = []
+    for s in rows:
+        time.sleep(idle_s)
+        t0 = clock()
+        fn(s)
+        times.append(clock() - t0)
+    times.sort()
+    return times[len(times) // 2] / 1e3, times[int(len(times) * 0.99)] / 1e3
 
 
 def batch(est: Estimator, S: np.ndarray) -> float:
@@ -110,6 +136,13 @@ def main() -> int:
                      "<= 15 µs"))
         rows.append((f"estimator: estimate() one frame, {mode}, 4x50, p99", f"{p99:.1f} µs",
                      "<= 50 µs"))
+        med, p99 = single_frame(est, S, plain=True)
+        rows.append((f"estimator: estimate_plain() one frame (the daemon's), {mode}, 4x50, "
+                     "median / p99", f"{med:.1f} / {p99:.1f} µs", "-"))
+        for plain, name in ((True, "estimate_plain()"), (False, "estimate() + tolist()")):
+            med, p99 = after_idle(est, S, plain=plain)
+            rows.append((f"estimator: {name} after 10 ms asleep (as at 100 Hz), {mode}, "
+                         "median / p99", f"{med:.1f} / {p99:.1f} µs", "-"))
         fps = batch(est, S)
         threads = os.environ.get("OPENBLAS_NUM_THREADS", "?")
         rows.append((f"estimator: estimate_batch(), {mode}, 4x50, {threads} BLAS thread(s)",
