@@ -297,6 +297,21 @@ def _keys(device_seq: np.ndarray, raw: np.ndarray, use_device_seq: bool) -> list
     return cols.view(f"S{cols.shape[1] * 8}").ravel().tolist()
 
 
+def uses_device_seq(sent: SentLog, recv: Received) -> bool:
+    """True when poses are matched by the glove's own frame counter (else by value alone)."""
+    return bool(sent.n and sent.device_seq[0] >= 0 and recv.n and recv.device_seq[0] >= 0)
+
+
+def identical_run_starts(raw: np.ndarray) -> np.ndarray:
+    """(n,) for each sent frame the index of the first frame of its run of identical values."""
+    n = raw.shape[0]
+    if n == 0:
+        return np.zeros(0, np.int64)
+    new_run = np.ones(n, bool)
+    new_run[1:] = np.any(raw[1:] != raw[:-1], axis=1)
+    return np.maximum.accumulate(np.where(new_run, np.arange(n), 0))
+
+
 def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np.ndarray]:
     """Match each received pose to a sent frame.
 
@@ -304,7 +319,7 @@ def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np
     frame was sent), CORRUPT (it is a corrupted copy's content published as a frame) or DUPLICATE
     (that frame was already matched: published twice or out of order).
     """
-    use_dev = bool(sent.n and sent.device_seq[0] >= 0 and recv.n and recv.device_seq[0] >= 0)
+    use_dev = uses_device_seq(sent, recv)
     index = sent.index(use_dev)
     m = np.full(recv.n, -1, np.int64)
     why = np.zeros(recv.n, np.uint8)
@@ -481,6 +496,18 @@ def check_glove(
                                      limits)
     required = ~excused
     req_cum = np.concatenate([[0], np.cumsum(required)])
+    matched = np.zeros(sent.n, bool)
+    matched[mm] = True
+    # excused frames that a pose was matched to: in a run of identical values, the poses could
+    # as well have been these frames' neighbours, leaving these unpublished
+    movable_cum = np.concatenate([[0], np.cumsum(excused & matched)])
+    moved: dict[int, int] = {}  # run start -> excused frames already used to explain a loss
+    # where poses are matched by value alone, a run of identical frames (a held grasp) is
+    # ambiguous: which of its frames went unpublished is unknowable. The matching takes the
+    # earliest identical frame for each pose, so frames a reconnect discarded at the start of a
+    # hold show up as missing at its end; they count as excused when the run has that many
+    # excused frames matched to poses (the loss can sit there instead), and as lost otherwise.
+    run_start = identical_run_starts(sent.raw) if not uses_device_seq(sent, recv) else None
     # the figures count what was written up to the stop mark (and read before it)
     in_run = sent.t_ns <= run.t_stop_ns
     fig.sent = int(in_run.sum())
@@ -509,7 +536,14 @@ def check_glove(
         if published_between > n:
             extra += published_between - n
         if gap < r:
-            lost += r - gap
+            missing = r - gap
+            if run_start is not None and n and run_start[mb - 1] == run_start[ma]:
+                s0 = int(run_start[ma])
+                movable = min(missing, int(movable_cum[mb] - movable_cum[s0]) - moved.get(s0, 0))
+                moved[s0] = moved.get(s0, 0) + movable
+                missing -= movable
+                lost_excused += movable
+            lost += missing
         lost_excused += max(0, n - max(gap, r))
         if gap > 0 and not _outage(recv, a, b, run.faults):
             transit += gap

@@ -139,6 +139,24 @@ def test_frames_lost_in_an_unplug_window_are_excused_but_not_outside_it():
     assert "lost" in codes(rep)
 
 
+def test_a_frame_a_reconnect_discarded_inside_a_held_grasp_is_excused_a_later_loss_is_not():
+    # matched by value alone (LucidGloves), 100 Hz: a stall during the static hold (frames
+    # 500-699 identical), and the reconnect discards frame 600 too; matching each pose to the
+    # earliest identical frame then misses 41 frames at the end of the hold, past the stall's
+    # window (which ends 0.25 s after the first frame received after it)
+    sent = sent_log(device_seq=False, period_ns=10 * MS)
+    stall = sc.Fault("stall_long", "glove0", int(sent.t_ns[560]), int(sent.t_ns[600]))
+    frames = [i for i in range(sent.n) if not 560 <= i <= 600]
+    rep = sc.check(soak_run(sent, received(sent, frames, seqs=list(range(len(frames)))),
+                            [stall]))
+    assert rep.passed, rep.failures
+    assert rep.gloves[0].lost == 0 and rep.gloves[0].lost_excused == 41
+    # the same hold with a frame missing and no fault to put it in: a loss
+    frames = [i for i in range(sent.n) if i != 650]
+    rep = sc.check(soak_run(sent, received(sent, frames, seqs=list(range(len(frames))))))
+    assert codes(rep) == {"lost"} and rep.gloves[0].lost == 1
+
+
 def test_a_slow_reconnect_fails_with_its_time():
     sent = sent_log()
     unplug = sc.Fault("unplug", "glove0", int(sent.t_ns[100]), int(sent.t_ns[200]))
