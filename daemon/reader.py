@@ -272,7 +272,7 @@ class PortWorker(threading.Thread):
                 now = monotonic_ns()
                 self.beat_ns = now
                 if frame is not None:
-                    raw = frame.raw  # NaN/inf are refused by estimate() below (InputError)
+                    raw = frame.raw  # NaN/inf are refused by estimate_plain() below (InputError)
                     raw_m = to_model(raw, frame.extras)  # the model's units (hand.UnitConverter)
                     try:
                         e = est.estimate_plain(raw_m)  # plain lists: cheap to pack
