@@ -155,6 +155,13 @@ def test_a_frame_a_reconnect_discarded_inside_a_held_grasp_is_excused_a_later_lo
     frames = [i for i in range(sent.n) if i != 650]
     rep = sc.check(soak_run(sent, received(sent, frames, seqs=list(range(len(frames))))))
     assert codes(rep) == {"lost"} and rep.gloves[0].lost == 1
+    # a loss in another hold, which no window touches, stays a loss beside the excused stall
+    sent = sent_log(device_seq=False, period_ns=10 * MS)
+    sent.raw[1600:1700] = sent.raw[1600]  # before the log's identity index is first built
+    frames = [i for i in range(sent.n) if not 560 <= i <= 600 and i != 1650]
+    rep = sc.check(soak_run(sent, received(sent, frames, seqs=list(range(len(frames)))),
+                            [stall]))
+    assert codes(rep) == {"lost"} and rep.gloves[0].lost == 1
 
 
 def test_a_slow_reconnect_fails_with_its_time():
