@@ -257,20 +257,8 @@ class Estimator:
     # ------------------------------------------------------------------ one frame
     def estimate(self, raw: Any) -> Estimate:
         """Angles, ratios and confidence of one frame ``raw`` (5,) in glove units."""
-        try:
-            v0, v1, v2, v3, v4 = raw
-        except (ValueError, TypeError) as err:
-            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
-        lo, hi = self.raw_lo, self.raw_hi
         u = self._u
-        try:
-            ok = (lo <= v0 <= hi and lo <= v1 <= hi and lo <= v2 <= hi and lo <= v3 <= hi
-                  and lo <= v4 <= hi)  # false for NaN
-            u[:] = raw
-        except (ValueError, TypeError) as err:
-            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
-        if not ok:
-            self._reject(np.array(raw, dtype=np.float64))
+        u[:] = self._checked(raw)
         np.subtract(u, self._shift, out=u)
         np.multiply(u[:, None], u, out=self._outer)
         if self._dip_fitted:
@@ -314,15 +302,7 @@ class Estimator:
         sleeps between frames finds numpy's code and data out of cache, and each distinct
         numpy call then costs tens of microseconds; here there are two (fill, matvec).
         """
-        try:
-            v0, v1, v2, v3, v4 = raw
-            lo, hi = self.raw_lo, self.raw_hi
-            ok = (lo <= v0 <= hi and lo <= v1 <= hi and lo <= v2 <= hi and lo <= v3 <= hi
-                  and lo <= v4 <= hi)  # false for NaN
-        except (ValueError, TypeError) as err:
-            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
-        if not ok:
-            self._reject(np.array(raw, dtype=np.float64))
+        v0, v1, v2, v3, v4 = self._checked(raw)
         s0, s1, s2, s3, s4 = self._shift_list
         u0, u1, u2, u3, u4 = v0 - s0, v1 - s1, v2 - s2, v3 - s3, v4 - s4
         q0, q1, q2, q3, q4 = u0 * u0, u1 * u1, u2 * u2, u3 * u3, u4 * u4
@@ -363,6 +343,19 @@ class Estimator:
         k = max(range(base), key=ll.__getitem__)
         d_min = -2.0 * (ll[k] - self._const_list[k])
         return PlainEstimate(angles, r, core.chi2_sf(d_min, self._rank_list[k]))
+
+    def _checked(self, raw: Any) -> tuple[Any, Any, Any, Any, Any]:
+        """The frame's 5 values, or InputError: not 5 numbers, NaN/inf, or out of range."""
+        try:
+            v0, v1, v2, v3, v4 = raw
+            lo, hi = self.raw_lo, self.raw_hi
+            ok = (lo <= v0 <= hi and lo <= v1 <= hi and lo <= v2 <= hi and lo <= v3 <= hi
+                  and lo <= v4 <= hi)  # false for NaN
+        except (ValueError, TypeError) as err:
+            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
+        if not ok:
+            self._reject(np.array(raw, dtype=np.float64))
+        return v0, v1, v2, v3, v4
 
     def _reject(self, u: FloatArray) -> None:
         if not np.all(np.isfinite(u)):

@@ -671,7 +671,12 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
 
 def run_from_args(args: argparse.Namespace) -> int:
     if args.recheck:
-        run, limits = load_run(pathlib.Path(args.recheck))
+        work = pathlib.Path(args.recheck)
+        if not (work / "run.json").is_file():
+            print(f"soak: {work}/run.json not found: --recheck needs the work directory of a "
+                  "run (kept after a failing run, or with --keep / --workdir)", file=sys.stderr)
+            return 2
+        run, limits = load_run(work)
         rechecked = sc.check(run, limits)
         print(sc.render(rechecked))
         return 0 if rechecked.passed else 1

@@ -496,18 +496,19 @@ def check_glove(
                                      limits)
     required = ~excused
     req_cum = np.concatenate([[0], np.cumsum(required)])
-    matched = np.zeros(sent.n, bool)
-    matched[mm] = True
-    # excused frames that a pose was matched to: in a run of identical values, the poses could
-    # as well have been these frames' neighbours, leaving these unpublished
-    movable_cum = np.concatenate([[0], np.cumsum(excused & matched)])
-    moved: dict[int, int] = {}  # run start -> excused frames already used to explain a loss
     # where poses are matched by value alone, a run of identical frames (a held grasp) is
     # ambiguous: which of its frames went unpublished is unknowable. The matching takes the
     # earliest identical frame for each pose, so frames a reconnect discarded at the start of a
     # hold show up as missing at its end; they count as excused when the run has that many
-    # excused frames matched to poses (the loss can sit there instead), and as lost otherwise.
-    run_start = identical_run_starts(sent.raw) if not uses_device_seq(sent, recv) else None
+    # excused frames matched to poses (the poses could as well have been those frames'
+    # neighbours, leaving them unpublished), and as lost otherwise.
+    run_start = movable_cum = None
+    moved: dict[int, int] = {}  # run start -> excused frames already used to explain a loss
+    if not uses_device_seq(sent, recv):
+        run_start = identical_run_starts(sent.raw)
+        matched = np.zeros(sent.n, bool)
+        matched[mm] = True
+        movable_cum = np.concatenate([[0], np.cumsum(excused & matched)])
     # the figures count what was written up to the stop mark (and read before it)
     in_run = sent.t_ns <= run.t_stop_ns
     fig.sent = int(in_run.sum())
@@ -537,7 +538,8 @@ def check_glove(
             extra += published_between - n
         if gap < r:
             missing = r - gap
-            if run_start is not None and n and run_start[mb - 1] == run_start[ma]:
+            if (run_start is not None and movable_cum is not None and n
+                    and run_start[mb - 1] == run_start[ma]):
                 s0 = int(run_start[ma])
                 movable = min(missing, int(movable_cum[mb] - movable_cum[s0]) - moved.get(s0, 0))
                 moved[s0] = moved.get(s0, 0) + movable

@@ -113,3 +113,8 @@ def test_the_fake_process_keeps_its_link_on_the_live_pty_and_logs_what_it_sent(t
     assert np.all(np.diff(frames["t_ns"]) >= 0)
     assert (rec["kind"] == SENT_KINDS.index("garbage")).sum() == 1
     assert set(frames["epoch"].tolist()) == {0}  # nothing was sent on the replugged pty
+
+
+def test_recheck_of_a_directory_without_a_run_names_what_is_missing(tmp_path, capsys):
+    assert soak.main(["--recheck", str(tmp_path)]) == 2
+    assert "run.json not found" in capsys.readouterr().err
