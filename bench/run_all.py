@@ -5,6 +5,11 @@ the form ``| benchmark | figure | target |``. This runner collects those rows in
 ``bench/RESULTS.md`` with the machine, the date and the machine's 1-minute load average
 before and after each script (rows that time something also carry the load during it), and
 prints the table.
+
+Exit codes: a script exits 0 when it measured, whatever its figures; a missed target is a
+figure in the table beside its target, never a failed run. A script exits non-zero only when
+it could not measure (an exception, a daemon that did not start, frames lost so that the
+figure would be wrong); the runner names it in the table and exits 1.
 """
 
 from __future__ import annotations
@@ -45,6 +50,9 @@ def main() -> int:
         if proc.returncode != 0:
             sys.stdout.write(proc.stderr)
             failed.append(script.name)
+            rows.append(
+                f"| {script.name} | could not measure (exit code {proc.returncode}) | exit 0 |"
+            )
         rows += [
             ln
             for ln in proc.stdout.splitlines()
