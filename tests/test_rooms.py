@@ -12,7 +12,10 @@ import pathlib
 import re
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-ROOMS = ("daemon", "drivers", "estimator", "modelling")
+ROOMS = ("daemon", "drivers", "estimator", "modelling", "bridges")
+#: a room's rule until its row is in the README's layout table (the README is the rule once it
+#: is: the row must then say the same)
+PENDING_RULES: dict[str, set[str]] = {"bridges": {"daemon.wire", "daemon.config", "estimator"}}
 
 
 def layout_rules() -> dict[str, set[str]]:
@@ -28,6 +31,8 @@ def layout_rules() -> dict[str, set[str]]:
         folder, name, may = m.groups()
         assert folder == name, f"README layout: {folder}/ installs as gloved.{name}"
         rules[name] = set() if may == "nothing of ours" else {r.strip() for r in may.split(",")}
+    for room, rule in PENDING_RULES.items():
+        assert rules.setdefault(room, rule) == rule, f"README layout: {room}/ may import {rule}"
     return rules
 
 
@@ -82,6 +87,13 @@ def test_every_room_imports_only_what_the_readme_allows():
                         f"the README allows {sorted(rules[room]) or 'nothing of ours'}"
                     )
     assert not wrong, "\n".join(wrong)
+
+
+def test_the_bridges_are_imported_by_no_room_and_import_no_driver():
+    rules = layout_rules()
+    assert not any(allows(rules[room], "bridges") for room in ROOMS if room != "bridges")
+    assert not allows(rules["bridges"], "drivers.base")
+    assert allows(rules["bridges"], "daemon.wire") and not allows(rules["bridges"], "daemon.reader")
 
 
 def test_a_module_entry_allows_that_module_only():
