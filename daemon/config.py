@@ -309,6 +309,12 @@ def zenoh_config(cfg: Config, *, for_client: bool = False) -> Any:
         # stuck link still drops instead of blocking the reader (congestion control DROP).
         for prio in ("real_time", "interactive_high", "data_high", "data"):
             conf.insert_json5(f"transport/link/tx/queue/size/{prio}", str(TX_QUEUE_BATCHES))
+        # Zenoh's shared memory (on by default) maps every peer's 16 MB transport pool the first
+        # time that peer sends a message of 3 kB or more, and a 1.3 MB segment of its own at
+        # start: measured, 17 MB of a soak daemon's 75 MB were such mappings, one more pool per
+        # restarted router. A pose is 330 bytes, for which shared memory is no faster
+        # (bench/bench_zenoh_transports.py), so gloved keeps it off; a config_file may enable it.
+        conf.insert_json5("transport/shared_memory/enabled", "false")
     if applies("mode"):
         conf.insert_json5("mode", json.dumps(z["mode"]))
     if applies("multicast_scouting"):
