@@ -649,9 +649,12 @@ class LucidFake(FakeProtocol):
         buttons = []
         if b > half:
             buttons.append("trigger")
-        if sum(curls[1:]) / 4 > half:
+        # the firmware's gestures take the mean in C integer division (LucidVR/lucidgloves
+        # firmware/lucidgloves-firmware/src/Controller/Gesture.cpp L4, L8, snapshot 76472c7):
+        # a mean of 511.5 is 511, which is not above MAX/2
+        if sum(curls[1:]) // 4 > half:
             buttons.append("grab")
-        if (curls[0] + curls[1]) / 2 > half:
+        if (curls[0] + curls[1]) // 2 > half:
             buttons.append("pinch")
         if self.encoding == "legacy":
             return encode_legacy(curls, joy, buttons)
