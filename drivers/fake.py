@@ -115,6 +115,8 @@ FAULT_KINDS = (
 CORRUPT_KINDS = ("truncated", "bad_checksum")
 
 _SPIN_S = 0.0002
+#: one entry of a write: (frame counter or -1, encoded values, bytes, kind)
+_Item = tuple[int, tuple[float, ...] | None, bytes, str]
 
 
 class FakeProtocol:
@@ -146,10 +148,14 @@ class FakeProtocol:
         self.reply_timeout_s: float | None = None
         #: the 5 values the last encode_frame() put on the wire (after rounding/clamping)
         self.last_encoded: tuple[float, ...] | None = None
+        #: report requests (polls) the host sent that still wait for their frame: each is
+        #: answered with the motion's next frame, logged and counted as any frame
+        self.polls_due = 0
 
     def reset(self) -> None:
         self.streaming = self.streams_on_open
         self.awaiting_reply = False
+        self.polls_due = 0
 
     def encode_frame(self, raw: Sequence[float], seq: int) -> bytes:
         raise NotImplementedError
@@ -588,6 +594,8 @@ class FakeGlove:
                         continue
                     for r in self.protocol.on_host_bytes(data):
                         self._write(r, "reply")
+                    if self.protocol.polls_due:
+                        self._send_polled()
             if ev & (select.POLLHUP | select.POLLERR) and not ev & select.POLLIN:
                 self._connected = False
         if not events:
@@ -614,27 +622,44 @@ class FakeGlove:
             period *= 1 + self.jitter * self.rng.uniform(-1, 1)
         return max(1, int(period))
 
+    def _next_frame(self, counter: int, chunks: list[bytes], items: list[_Item]) -> bytes:
+        """The motion's next frame (after a corrupted copy of it, if one is pending) onto
+        ``chunks``/``items``; returns the frame's bytes."""
+        raw = self.motion.at(self._motion_t)
+        if self._pending_corrupt:
+            # at most one corrupted copy before each valid frame, so faults injected
+            # back to back stay apart (truncated, frame k, bad_checksum, frame k+1);
+            # a corrupted copy takes no counter value and no time slot of its own
+            kind = self._pending_corrupt.pop(0)
+            bad = self.protocol.corrupt(self.protocol.encode_frame(raw, counter), kind, self.rng)
+            chunks.append(bad)
+            items.append((-1, None, bad, kind))
+            self.counters[kind] += 1
+        frame = self.protocol.encode_frame(raw, counter)
+        chunks.append(frame)
+        items.append((counter, self.protocol.last_encoded or tuple(raw), frame, "frame"))
+        return frame
+
+    def _send_polled(self) -> None:
+        """Answer each pending poll with the motion's next frame (a polled glove samples its
+        sensors per request), one motion step (1 / rate) apart."""
+        chunks: list[bytes] = []
+        items: list[_Item] = []
+        counter = self.frames_sent
+        while self.protocol.polls_due > 0:
+            self.protocol.polls_due -= 1
+            self._next_frame(counter, chunks, items)
+            counter += 1
+            self._motion_t += 1.0 / self.rate_hz
+        self._flush(chunks, items)
+
     def _send_due(self, now: int) -> None:
         chunks: list[bytes] = []
-        items: list[tuple[int, tuple[float, ...] | None, bytes, str]] = []
+        items: list[_Item] = []
         counter = self.frames_sent
         # every due frame goes out in one write (never dropped), at most 1000 per burst
         while self._next_ns <= now and len(items) < 1000:
-            raw = self.motion.at(self._motion_t)
-            if self._pending_corrupt:
-                # at most one corrupted copy before each valid frame, so faults injected
-                # back to back stay apart (truncated, frame k, bad_checksum, frame k+1);
-                # a corrupted copy takes no counter value and no time slot of its own
-                kind = self._pending_corrupt.pop(0)
-                bad = self.protocol.corrupt(
-                    self.protocol.encode_frame(raw, counter), kind, self.rng
-                )
-                chunks.append(bad)
-                items.append((-1, None, bad, kind))
-                self.counters[kind] += 1
-            frame = self.protocol.encode_frame(raw, counter)
-            chunks.append(frame)
-            items.append((counter, self.protocol.last_encoded or tuple(raw), frame, "frame"))
+            frame = self._next_frame(counter, chunks, items)
             counter += 1
             period = self._period_ns()
             wire = len(frame) * 10_000_000_000 // self.baud if self.baud else 0
@@ -647,6 +672,10 @@ class FakeGlove:
             if self.protocol.reply_timeout_s is not None:
                 self.protocol.awaiting_reply = True
                 break
+        self._flush(chunks, items)
+
+    def _flush(self, chunks: list[bytes], items: list[_Item]) -> None:
+        """Write ``chunks`` in one go, then log ``items`` and count their frames."""
         if not chunks:
             return
         if not self._write_raw(b"".join(chunks)):

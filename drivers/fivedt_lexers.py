@@ -71,8 +71,13 @@ ULTRA_HEADER = 0x3C  # '<'
 ULTRA_TRAILER = 0x3E  # '>'
 ULTRA_INFO_BIT = 0x80
 #: body length in bytes per packing variant (16 sensors)
-ULTRA_BODY_LEN = {"12bit": 24, "16bit": 32}
+ULTRA_BODY_LEN = {"12bit": 24, "16bit": 32, "dg16": 32}
 ULTRA_CHECKSUMS = ("between", "all")
+#: the Data Glove 16 layout's tag bytes after ``<`` (vrpn ``vrpn_5DT16.C`` L83-95, L185)
+DG16_DATA_TAG = 0x44  # 'D'
+DG16_INFO_TAG = 0x49  # 'I'
+#: a Data Glove 16 info packet: ``<`` ``I`` hardware major, minor, hand, link, one more byte
+DG16_INFO_LEN = 7
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -84,8 +89,14 @@ class UltraVariant:
 
     @property
     def length(self) -> int:
-        """Packet length in bytes: header, type, version, body, checksum, trailer."""
-        return 3 + ULTRA_BODY_LEN[self.packing] + 2
+        """Packet length in bytes: header, type, version (the Data Glove 16 layout: the ``D``
+        tag alone), body, checksum, trailer."""
+        return (2 if self.packing == "dg16" else 3) + ULTRA_BODY_LEN[self.packing] + 2
+
+    @property
+    def head_len(self) -> int:
+        """Bytes before the body: ``<`` type version, or ``<`` ``D``."""
+        return 2 if self.packing == "dg16" else 3
 
 
 def _pack_12bit(values: Sequence[int]) -> bytes:
@@ -122,26 +133,61 @@ def _ultra_sum(prefix: bytes | bytearray, rule: str) -> int:
 def encode_ultra_packet(
     values: Sequence[int], type_byte: int, version: int, variant: UltraVariant
 ) -> bytes:
-    """Encode one Ultra packet. ``values``: 16 ints in 0..4095 (fglove.h ``EfdSensors`` order)."""
+    """Encode one Ultra packet. ``values``: 16 ints in 0..4095 (fglove.h ``EfdSensors`` order).
+    The Data Glove 16 layout (``"dg16"``) carries no type and version bytes (both ignored)."""
     if len(values) != N_SENSORS:
         raise ValueError(f"an Ultra packet carries {N_SENSORS} sensors, got {len(values)}")
     vals = [min(4095, max(0, int(v))) for v in values]
     body = _pack_12bit(vals) if variant.packing == "12bit" else _U16X16.pack(*vals)
-    prefix = bytes((ULTRA_HEADER, type_byte & 0xFF, version & 0xFF)) + body
+    if variant.packing == "dg16":
+        head = bytes((ULTRA_HEADER, DG16_DATA_TAG))
+    else:
+        head = bytes((ULTRA_HEADER, type_byte & 0xFF, version & 0xFF))
+    prefix = head + body
     return prefix + bytes((_ultra_sum(prefix, variant.checksum), ULTRA_TRAILER))
+
+
+def encode_dg16_info(
+    *, right_hand: bool = True, wired: bool = True, version: tuple[int, int] = (1, 0)
+) -> bytes:
+    """A Data Glove 16 info packet as VRPN's ``vrpn_5dt16::reset`` reads it (``vrpn_5DT16.C``
+    L83-119): ``<`` ``I``, hardware version major, minor, [4] bit 0 right hand, [5] bit 0 wired
+    (clear: wireless); VRPN reads one more byte and ignores it (here ``>``, unconfirmed)."""
+    major, minor = version[0] & 0xFF, version[1] & 0xFF
+    return bytes(
+        (ULTRA_HEADER, DG16_INFO_TAG, major, minor, int(right_hand), int(wired), ULTRA_TRAILER)
+    )
+
+
+def decode_dg16_info(packet: bytes | bytearray) -> dict[str, Any]:
+    """The fields of a Data Glove 16 info packet (see :func:`encode_dg16_info`)."""
+    return {
+        "hw_version": (packet[2], packet[3]),
+        "hand": "right" if packet[4] & 1 else "left",
+        "link": "wired" if packet[5] & 1 else "wireless",
+    }
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
 class UltraPacket:
-    """One verified Ultra packet. ``values``: 16 ints, the fglove.h ``EfdSensors`` order."""
+    """One verified Ultra packet. ``values``: 16 ints, the fglove.h ``EfdSensors`` order.
+
+    ``run``: how many verified packets of this variant, this one included, came back to back
+    (no byte between them) in the stream: real glove output runs on, random bytes that happen
+    to verify stand alone. ``dg16_hand``: the hand of the last Data Glove 16 info packet
+    (its data packets carry none)."""
 
     type_byte: int
     version: int
     values: tuple[int, ...]
     variant: UltraVariant
+    run: int = 1
+    dg16_hand: str = "unknown"
 
     @property
     def hand(self) -> str:
+        if self.variant.packing == "dg16":
+            return self.dg16_hand
         return hand_from_type_byte(self.type_byte)
 
     @property
@@ -152,11 +198,11 @@ class UltraPacket:
 
 
 def _variants(packing: str, checksum: str) -> list[UltraVariant]:
-    packings = ("16bit", "12bit") if packing == "auto" else (packing,)
+    packings = ("16bit", "dg16", "12bit") if packing == "auto" else (packing,)
     checksums = ULTRA_CHECKSUMS if checksum == "auto" else (checksum,)
     for p in packings:
         if p not in ULTRA_BODY_LEN:
-            raise ValueError(f"packing must be 'auto', '12bit' or '16bit', got {p!r}")
+            raise ValueError(f"packing must be 'auto', '12bit', '16bit' or 'dg16', got {p!r}")
     for c in checksums:
         if c not in ULTRA_CHECKSUMS:
             raise ValueError(f"checksum must be 'auto', 'between' or 'all', got {c!r}")
@@ -208,6 +254,7 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         *,
         hand: str | None = None,
         type_byte: int | None = None,
+        version: int | None = None,
         lock_after: int = 2,
         counters: collections.Counter[str] | None = None,
     ) -> None:
@@ -217,8 +264,13 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         self.candidates = _variants(packing, checksum)
         self.locked: UltraVariant | None = self.candidates[0] if len(self.candidates) == 1 else None
         self.hand, self.type_byte, self.lock_after = hand, type_byte, lock_after
+        self.version = version
         self._last: UltraVariant | None = None
         self._streak = 0
+        self._run = 0  # verified packets back to back so far (see UltraPacket.run)
+        self._chain_end = -1  # buffer index right behind the last verified packet
+        #: the last Data Glove 16 info packet's fields (decode_dg16_info), if one came
+        self.dg16_info: dict[str, Any] | None = None
         self._max_len = max(v.length for v in self.candidates)
         #: a verified packet at the buffer head that waits only for longer candidates' bytes
         self.pending: UltraPacket | None = None
@@ -237,16 +289,38 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
             "extras": {"sensors": pkt.values, "type_byte": pkt.type_byte, "version": pkt.version},
         }
 
+    def pin(self, pkt: UltraPacket) -> None:
+        """Keep only packets like ``pkt`` from now on: its variant, and (unless a ``hand`` or
+        ``type_byte`` filter was given) its type and version bytes. The driver pins the packet
+        that identified the glove, so a stray run of bytes that verifies mid-stream as another
+        glove type (the odds of an 8-bit checksum and a trailer byte) is dropped, counted as
+        ``skipped_other_glove``, instead of becoming a frame or a new glove."""
+        self.locked = pkt.variant
+        if pkt.variant.packing != "dg16":
+            if self.hand is None and self.type_byte is None:
+                self.type_byte = pkt.type_byte
+            self.version = pkt.version
+
     def accept_pending(self) -> None:
         """The line went quiet behind :attr:`pending`: no longer variant can follow, take it."""
         pkt, self.pending = self.pending, None
         if pkt is not None and self.buf[: pkt.variant.length] == encode_ultra_packet(
             pkt.values, pkt.type_byte, pkt.version, pkt.variant
         ):
+            pkt = self._chained(pkt, 0)
             del self.buf[: pkt.variant.length]
+            self._chain_end = 0
             if self._accept(pkt):
                 self.out.append(pkt)
             self._scan()
+
+    def _chained(self, pkt: UltraPacket, i: int) -> UltraPacket:
+        """``pkt`` (found at buffer index ``i``) with its :attr:`UltraPacket.run` filled in."""
+        adjacent = i == self._chain_end and self._last == pkt.variant
+        self._run = self._run + 1 if adjacent else 1
+        self._chain_end = i + pkt.variant.length
+        hand = self.dg16_info["hand"] if self.dg16_info else "unknown"
+        return dataclasses.replace(pkt, run=self._run, dg16_hand=hand)
 
     # -- the scanner
     def _try_at(self, buf: bytearray, i: int, variants: Iterable[UltraVariant]) -> tuple:
@@ -262,13 +336,16 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
                 continue
             if buf[end - 1] != ULTRA_TRAILER:
                 continue
+            if v.packing == "dg16" and buf[i + 1] != DG16_DATA_TAG:
+                continue
             if _ultra_sum(buf[i : end - 2], v.checksum) != buf[end - 2]:
                 bad_checksum = bad_checksum or v.length
                 continue
-            body = buf[i + 3 : end - 2]
+            body = buf[i + v.head_len : end - 2]
             values = _unpack_12bit(body) if v.packing == "12bit" else _unpack_16bit(body)
             if values is not None and found is None:
-                found = UltraPacket(buf[i + 1], buf[i + 2], values, v)
+                version = 0 if v.packing == "dg16" else buf[i + 2]
+                found = UltraPacket(buf[i + 1], version, values, v)
         # until the variant is locked, wait for every candidate before choosing
         if found is not None and (self.locked is not None or not need_more):
             return (_OK, found)
@@ -303,8 +380,10 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
             self.locked = v
         if pkt.type_byte & ULTRA_INFO_BIT:
             kind = "skipped_info"
-        elif (self.type_byte is not None and pkt.type_byte != self.type_byte) or (
-            self.hand is not None and pkt.hand != self.hand
+        elif (
+            (self.type_byte is not None and pkt.type_byte != self.type_byte)
+            or (self.version is not None and pkt.version != self.version)
+            or (self.hand is not None and pkt.hand != self.hand)
         ):
             kind = "skipped_other_glove"
         else:
@@ -326,6 +405,12 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
             if j > i:
                 c["skipped_garbage_bytes"] += j - i
             i = j
+            info = self._dg16_info_at(buf, i)
+            if info < 0:
+                break
+            if info:
+                i += info
+                continue
             status = self._try_at(buf, i, self._ordered())
             if status[0] == _NEED_MORE and status[1] is None:
                 # the head is incomplete and verifies as nothing yet; if a packet further on
@@ -341,7 +426,7 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
                 self.pending = status[1]
                 break
             if status[0] == _OK:
-                pkt = status[1]
+                pkt = self._chained(status[1], i)
                 if self._accept(pkt):
                     self.out.append(pkt)
                 i += pkt.variant.length
@@ -359,6 +444,31 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
             c["skipped_garbage_bytes"] += 1
             i += 1
         del buf[:i]
+        self._chain_end -= i
+
+    def _dg16_info_at(self, buf: bytearray, i: int) -> int:
+        """At header ``i``: the length of a Data Glove 16 info packet there (7; its fields go to
+        :attr:`dg16_info`), 0 if none, -1 if more bytes are needed to tell. Only while the
+        Data Glove 16 layout is a candidate; the packet must end in ``>`` (unconfirmed)."""
+        if self.locked is not None and self.locked.packing != "dg16":
+            return 0
+        if not any(v.packing == "dg16" for v in self.candidates):
+            return 0
+        n = len(buf) - i
+        if n < 2:
+            return -1
+        if buf[i + 1] != DG16_INFO_TAG:
+            return 0
+        if n < DG16_INFO_LEN:
+            return -1
+        if buf[i + DG16_INFO_LEN - 1] != ULTRA_TRAILER:
+            return 0
+        self.dg16_info = decode_dg16_info(buf[i : i + DG16_INFO_LEN])
+        self.counters["skipped_info"] += 1
+        self.counters["skipped_garbage_bytes"] += DG16_INFO_LEN
+        if i == self._chain_end:  # an info packet between data packets keeps the run going
+            self._chain_end = i + DG16_INFO_LEN
+        return DG16_INFO_LEN
 
 
 # ================================================ 5DT Data Glove 5 (8-bit serial) codec tables
@@ -449,11 +559,20 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         *,
         lenient: bool = False,
         lock_after: int = 2,
+        confirm: int = 3,
         counters: collections.Counter[str] | None = None,
     ) -> None:
         super().__init__(counters)
         if frame_len not in (9, 10, "auto"):
             raise ValueError(f"frame_len must be 9, 10 or 'auto', got {frame_len!r}")
+        if confirm < 1:
+            raise ValueError(f"confirm must be at least 1, got {confirm!r}")
+        self.confirm = confirm
+        #: verified frames of a run not yet confirmed (fewer than ``confirm`` back to back)
+        self._held: list[FiveDTSerialFrame] = []
+        self._confirmed = False
+        #: verified frames seen, confirmed or not (the polling driver asks for the next one)
+        self.verified = 0
         self.fixed = frame_len != "auto"
         self.locked: int | None = frame_len if isinstance(frame_len, int) else None
         self.lenient, self.lock_after = lenient, lock_after
@@ -468,7 +587,7 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         """The line went quiet behind a :attr:`pending` frame: it ends at 9 bytes, take it."""
         buf = self.buf
         if self.pending and len(buf) == 9 and buf[0] == SERIAL_FRAME_HEADER:
-            self.out.append(FiveDTSerialFrame(tuple(buf[1:8]), None, True))
+            self._emit(FiveDTSerialFrame(tuple(buf[1:8]), None, True), self._after_frame == 0)
             del buf[:9]
             self._after_frame = 0
             self._vote(9)  # a 10-byte glove sends its tail at once: silence means 9
@@ -490,6 +609,30 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         return fields
 
     # -- the scanner
+    def _emit(self, frame: FiveDTSerialFrame, adjacent: bool) -> None:
+        """Queue ``frame`` once it is confirmed: ``confirm`` verified frames back to back (no
+        byte between them) start a run, and the run's frames go out together; a frame that
+        follows skipped bytes starts a new run (the unconfirmed frames held are dropped, counted
+        as ``skipped_unconfirmed``). Random bytes pass an 8-bit checksum once in 256 headers,
+        three times in a row about once in 16 million."""
+        self.verified += 1
+        if not adjacent:
+            if self._held:
+                self.counters["skipped_unconfirmed"] += len(self._held)
+                self.counters["skipped_garbage_bytes"] += sum(
+                    9 if f.tail is None else 10 for f in self._held
+                )
+            self._held = []
+            self._confirmed = False
+        if self._confirmed:
+            self.out.append(frame)
+            return
+        self._held.append(frame)
+        if len(self._held) >= self.confirm:
+            self.out.extend(self._held)
+            self._held = []
+            self._confirmed = True
+
     def _vote(self, length: int) -> None:
         if self.fixed:
             return
@@ -509,7 +652,14 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         cs_ok = (sum(buf[i + 1 : i + 8]) & 0xFF) == buf[i + 8]
         if self.locked == 9 and (cs_ok or self.fixed):
             if cs_ok:
-                return (_OK, 9, True, 0)
+                # the byte behind must start the next frame (or be a tail byte), else this is
+                # no frame but bytes that pass the 8-bit sum by chance (a frame cut short and
+                # the next one: 1 in 256); a quiet line behind it (accept_pending) also ends it
+                if n - i < 10:
+                    return (_NEED_MORE, 0, False, 0)
+                if buf[i + 9] == SERIAL_FRAME_HEADER or buf[i + 9] in SERIAL_TAIL_BYTES:
+                    return (_OK, 9, True, 0)
+                return (_NO_MATCH, 0, False, 0)
             if not self.lenient:
                 return (_BAD_CHECKSUM, 0, False, 0)
         if n - i < 10:
@@ -564,6 +714,7 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         """Count the bytes ``buf[i:j]`` that lie outside any frame."""
         self.counters["skipped_garbage_bytes"] += j - i
         if j - i == 1 and i == self._after_frame and buf[i] in SERIAL_TAIL_BYTES:
+            self._after_frame = j  # a tail byte is glove output: the run goes on
             self.counters["skipped_tail_bytes"] += 1
             if self.locked == 9 and not self.fixed:
                 self._vote(10)
@@ -606,7 +757,8 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
                 if vote:
                     self._vote(vote)
                 tail = buf[i + 9] if length == 10 else None
-                self.out.append(FiveDTSerialFrame(tuple(buf[i + 1 : i + 8]), tail, cs_ok))
+                frame = FiveDTSerialFrame(tuple(buf[i + 1 : i + 8]), tail, cs_ok)
+                self._emit(frame, i == self._after_frame)
                 i += length
                 self._after_frame = i
                 continue

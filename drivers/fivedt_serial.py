@@ -29,7 +29,6 @@ recognises captured bytes.
 from __future__ import annotations
 
 import contextlib
-import itertools
 import random
 import time
 from collections.abc import Sequence
@@ -184,31 +183,62 @@ class FiveDTUltraSerialGlove(StreamGlove):
         pkt = _first_ultra_packet(self.transport, lexer, _ns(self.open_timeout_s))
         if pkt is None:
             raise ProbeFailed(
-                f"{self.url}: no valid 5DT Ultra packet within {self.open_timeout_s:g} s "
-                f"(115200 baud; tried {[(v.packing, v.checksum) for v in lexer.candidates]}; "
+                f"{self.url}: no {ULTRA_CONFIRM} valid 5DT Ultra packets in a row within "
+                f"{self.open_timeout_s:g} s (115200 baud; tried "
+                f"{[(v.packing, v.checksum) for v in lexer.candidates]}; "
                 f"counters {dict(self.counters)}); is the glove on and this the right port?"
             )
+        lexer.pin(pkt)
         lexer.out.appendleft(pkt)  # read() returns it first
-        return _ultra_info(self.url, pkt)
+        return _ultra_info(self.url, pkt, lexer.dg16_info)
+
+
+#: verified packets back to back (one variant, no byte between) that identify a glove: the
+#: checksum is 8 bits and the trailer one byte, so random bytes verify as a packet about once
+#: per 65,536 headers, but three in a row practically never (the first pose waits for them)
+ULTRA_CONFIRM = 3
 
 
 def _first_ultra_packet(
-    transport: SerialTransport, lexer: FiveDTUltraSerialLexer, deadline_ns: int
+    transport: SerialTransport,
+    lexer: FiveDTUltraSerialLexer,
+    deadline_ns: int,
+    confirm: int = ULTRA_CONFIRM,
 ) -> UltraPacket | None:
+    """The first packet that ends a run of ``confirm`` back-to-back verified packets (the ones
+    before it are dropped, counted as ``skipped_unconfirmed``), or None at the deadline."""
     while True:
         pkt = lexer.pop_packet()
         if pkt is not None:
-            return pkt
+            if pkt.run >= confirm:
+                return pkt
+            lexer.counters["skipped_unconfirmed"] += 1
+            continue
         data = transport.read(deadline_ns)
         if not data:
             return None
         lexer.feed(data)
 
 
-def _ultra_info(url: str, pkt: UltraPacket) -> GloveInfo:
-    desc = describe_5dt_type(pkt.type_byte)
+def _describe(pkt: UltraPacket, dg16_info: dict[str, Any] | None) -> dict[str, Any]:
+    if pkt.variant.packing == "dg16":
+        # vrpn_5DT16.C L1 and vrpn's server_src/vrpn.cfg: the 16-sensor serial Data Glove 16
+        return {
+            "model": "Data Glove 16",
+            "sensors": 16,
+            "hand": pkt.hand,
+            "link": (dg16_info or {}).get("link", "unknown"),
+            "info": False,
+            **({"hw_version": dg16_info["hw_version"]} if dg16_info else {}),
+        }
+    return describe_5dt_type(pkt.type_byte)
+
+
+def _ultra_info(url: str, pkt: UltraPacket, dg16_info: dict[str, Any] | None = None) -> GloveInfo:
+    desc = _describe(pkt, dg16_info)
+    tag = "dg16" if pkt.variant.packing == "dg16" else f"{pkt.type_byte:02x}"
     return FIVEDT_ULTRA_SERIAL_SPEC.info(
-        serial=f"{url}#{pkt.type_byte:02x}",
+        serial=f"{url}#{tag}",
         hand=pkt.hand,
         name=f"5DT {desc['model']} (serial)",
         details={
@@ -235,31 +265,23 @@ def _ultra_identity(pkt: UltraPacket, how: str) -> GloveInfo:
 
 
 def sniff_5dt_ultra_serial(data: bytes) -> GloveInfo | None:
-    """Passive recognition: two verified Ultra packets of one variant in ``data``."""
-    pkts = FiveDTUltraSerialLexer().decode(bytes(data))
-    for a, b in itertools.pairwise(pkts):
-        if a.variant == b.variant:
-            return _ultra_identity(a, "sniffed")
+    """Passive recognition: :data:`ULTRA_CONFIRM` verified packets back to back in ``data``."""
+    for pkt in FiveDTUltraSerialLexer().decode(bytes(data)):
+        if pkt.run >= ULTRA_CONFIRM:
+            return _ultra_identity(pkt, "sniffed")
     return None
 
 
 def probe_5dt_ultra_serial(
     transport: SerialTransport | str, timeout_s: float = 1.0
 ) -> GloveInfo | None:
-    """Listen (send nothing) for ``timeout_s``; a GloveInfo once two packets verify, else None
+    """Listen (send nothing) for ``timeout_s``; a GloveInfo once :data:`ULTRA_CONFIRM` packets
+    verify back to back, else None
     (also when the port cannot be opened or goes away, as :func:`probe_5dt_serial`)."""
     try:
         with _transport(transport, FIVEDT_ULTRA_SERIAL_SPEC.baudrate) as t:
-            lexer = FiveDTUltraSerialLexer()
-            deadline = _ns(timeout_s)
-            first = None
-            while True:
-                pkt = _first_ultra_packet(t, lexer, deadline)
-                if pkt is None:
-                    return None
-                if first is not None and first.variant == pkt.variant:
-                    return _ultra_identity(first, "listened")
-                first = pkt
+            pkt = _first_ultra_packet(t, FiveDTUltraSerialLexer(), _ns(timeout_s))
+            return None if pkt is None else _ultra_identity(pkt, "listened")
     except GloveLost:
         return None
 
@@ -307,6 +329,7 @@ class FiveDTSerialGlove(StreamGlove):
         self.wireless, self.poll = wireless, poll and not wireless
         self.handshake_timeout_s = handshake_timeout_s
         self._poll_sent_ns: int | None = None
+        self._poll_verified = 0
         baud = baudrate or (_WIRELESS_BAUDRATE if wireless else self.baudrate)
         self._idle = _idle_ns(baud)
         self._baud = baud
@@ -363,18 +386,30 @@ class FiveDTSerialGlove(StreamGlove):
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
         if not self.poll:
             return _read_idle_aware(self, deadline_ns, self._idle)
-        fields = self.lexer.pop()
-        if fields is not None:
-            self._poll_sent_ns = None
-            return fields
-        now = time.monotonic_ns()
-        if self._poll_sent_ns is None or now - self._poll_sent_ns > 250_000_000:
-            self.transport.write(b"C")  # ask for one report (asked again after 0.25 s)
-            self._poll_sent_ns = now
-        fields = _read_idle_aware(self, deadline_ns, self._idle)
-        if fields is not None:
-            self._poll_sent_ns = None
-        return fields
+        lexer = self.lexer
+        assert isinstance(lexer, FiveDTSerialLexer)
+        while True:
+            fields = lexer.pop()
+            if fields is not None:
+                self._poll_sent_ns = None
+                return fields
+            now = time.monotonic_ns()
+            # one ``C`` per report; again when the last one's report came (held by the lexer
+            # until a run confirms it) or after 0.25 s without one
+            if (
+                self._poll_sent_ns is None
+                or now - self._poll_sent_ns > 250_000_000
+                or lexer.verified != self._poll_verified
+            ):
+                self.transport.write(b"C")
+                self._poll_sent_ns, self._poll_verified = now, lexer.verified
+            step = min(deadline_ns, now + 20_000_000)
+            fields = _read_idle_aware(self, step, self._idle)
+            if fields is not None:
+                self._poll_sent_ns = None
+                return fields
+            if time.monotonic_ns() >= deadline_ns:
+                return None
 
 
 def _query_serial(transport: SerialTransport, timeout_s: float) -> dict[str, Any] | None:
@@ -494,7 +529,7 @@ class FiveDTSerialFake(FakeProtocol):
     10-byte frames with a capability byte (``wireless=True``), same codec tables.
 
     ``frame_len`` 9 or 10 (wired: the 10th byte is 0x55); ``pitch_roll`` the two fixed
-    orientation bytes; ``C`` answers with the last encoded values (mid-range before any).
+    orientation bytes; each ``C`` is answered with the motion's next frame (FakeGlove's polls).
     """
 
     spec = FIVEDT_SERIAL_SPEC
@@ -553,8 +588,7 @@ class FiveDTSerialFake(FakeProtocol):
             elif cmd == "G":
                 replies.append(self.info_reply())
             elif cmd == "C":
-                raw = self.last_encoded or (127.0,) * 5
-                replies.append(self.encode_frame(raw, 0))
+                self.polls_due += 1  # FakeGlove answers with the motion's next frame
             elif cmd == "D":
                 self.streaming = True
         return replies

@@ -177,9 +177,11 @@ def test_5dt_serial_9_or_10_bytes(tail, frame_len) -> None:
     end=serial_garbage,
     cuts=st.lists(st.integers(0, 10_000), max_size=6),
 )
-def test_5dt_serial_garbage_between_frames_never_costs_or_fakes_a_frame(
-    tail, auto, body, end, cuts
-) -> None:
+def test_5dt_serial_garbage_between_frames_never_fakes_a_frame(tail, auto, body, end, cuts) -> None:
+    # garbage (no header byte in it) may cost the frames whose run it breaks: a 9-byte frame
+    # needs the next frame's header (or a quiet line) behind it, and a run needs 3 frames back
+    # to back before its first goes out; but every frame out was sent, in order, and a stream
+    # without garbage loses nothing
     stream = b"".join(g + encode_serial_frame(v, tail) for g, v in body) + end
     lexer = FiveDTSerialLexer("auto" if auto else (9 if tail is None else 10))
     got = []
@@ -187,7 +189,11 @@ def test_5dt_serial_garbage_between_frames_never_costs_or_fakes_a_frame(
         got += lexer.decode(chunk)
         lexer.accept_pending()  # a quiet line between chunks
         got += lexer.decode(b"")
-    assert [f.values for f in got] == [tuple(v) for _, v in body]
+    sent = [tuple(v) for _, v in body]
+    it = iter(sent)
+    assert all(any(f.values == s for s in it) for f in got), "a frame out was never sent"
+    if not end and not any(g for g, _ in body) and len(body) >= 3:
+        assert [f.values for f in got] == sent
 
 
 def test_5dt_serial_bad_checksum_truncated_and_info_counted() -> None:
@@ -195,9 +201,13 @@ def test_5dt_serial_bad_checksum_truncated_and_info_counted() -> None:
     bad = bytearray(good[1])
     bad[8] ^= 0xFF
     info = encode_serial_info(name="x")
-    stream = good[0] + bytes(bad) + good[1] + good[2][:4] + good[2] + info + good[3] + good[4]
-    lexer = FiveDTSerialLexer()
+    # (a frame right before the info reply would be dropped: a 9-byte frame needs a header or
+    # a quiet line behind it)
+    stream = info + good[0] + bytes(bad) + good[1] + good[2][:4] + good[2] + good[3] + good[4]
+    lexer = FiveDTSerialLexer(confirm=1)
     got = lexer.decode(stream)
+    lexer.accept_pending()
+    got += lexer.decode(b"")
     assert [f.values[0] for f in got] == [10, 11, 12, 13, 14]
     assert lexer.counters["skipped_bad_checksum"] == 1
     assert lexer.counters["skipped_truncated"] == 1
@@ -209,10 +219,14 @@ def test_5dt_serial_lenient_accepts_structurally_sound_frames_only() -> None:
     frames = [bytearray(encode_serial_frame([i, 1, 2, 3, 4, 5, 6])) for i in range(4)]
     frames[1][8] ^= 0x0F  # checksum off, but framed by headers on both sides
     stream = b"".join(bytes(f) for f in frames)
-    strict = FiveDTSerialLexer(9)
-    assert [f.values[0] for f in strict.decode(stream)] == [0, 2, 3]
-    lenient = FiveDTSerialLexer(9, lenient=True)
+    strict = FiveDTSerialLexer(9, confirm=1)
+    assert [f.values[0] for f in strict.decode(stream)] == [0, 2]
+    strict.accept_pending()  # the last frame ends the stream: the quiet line confirms it
+    assert [f.values[0] for f in strict.decode(b"")] == [3]
+    lenient = FiveDTSerialLexer(9, lenient=True, confirm=1)
     got = lenient.decode(stream)
+    lenient.accept_pending()
+    got += lenient.decode(b"")
     assert [f.values[0] for f in got] == [0, 1, 2, 3]
     assert [f.checksum_ok for f in got] == [True, False, True, True]
     assert lenient.counters["bad_checksum_accepted"] == 1

@@ -143,7 +143,7 @@ def test_ultra_stall_is_glove_stalled_and_silence_fails_start() -> None:
     with (
         FakeGlove(FiveDTSerialFake(), rate_hz=100) as fake,
         FiveDTUltraSerialGlove(fake.path, open_timeout_s=0.3) as glove,
-        pytest.raises(ProbeFailed, match="no valid 5DT Ultra packet"),
+        pytest.raises(ProbeFailed, match="valid 5DT Ultra packets in a row"),
     ):
         glove.start()
 
@@ -200,16 +200,21 @@ def test_5dt_serial_wireless_sniffs_frames_and_hand_from_capability_byte() -> No
         assert proto.commands == []  # a transmit-only glove is never sent a command
 
 
-def test_5dt_serial_poll_mode_one_c_per_frame() -> None:
+def test_5dt_serial_poll_mode_one_c_per_frame_each_the_next_of_the_motion() -> None:
+    # VRPN's sample config recommends the polled mode (vrpn server_src/vrpn.cfg, vrpn_5dt):
+    # each C must be answered with a fresh sample, not the same frame again
     proto = FiveDTSerialFake()
     with FakeGlove(proto, rate_hz=100) as fake, FiveDTSerialGlove(fake.path, poll=True) as glove:
         glove.start()
-        frames = read_frames(glove, 10, timeout_s=3.0)
-        assert len(frames) == 10
+        frames = read_frames(glove, 30, timeout_s=5.0)
+        assert len(frames) == 30
         assert proto.commands[:2] == ["A", "G"] and "D" not in proto.commands
         # one C per frame; a reply later than 0.25 s (a loaded box) is asked for once more
-        assert 10 <= proto.commands.count("C") <= 13
-        assert fake.frames_sent == 0  # nothing streamed
+        assert 30 <= proto.commands.count("C") <= 36
+        assert fake.frames_sent == proto.commands.count("C")  # each C got one frame
+        assert_no_frame_lost(frames, fake)  # the polled frames, in order, none repeated
+        assert len({f.raw for f in frames}) > 20, "the motion does not advance per poll"
+        assert (127.0,) * 5 not in [f.raw for f in frames[:3]]
 
 
 def test_5dt_serial_faults_counted_and_info_reply_mid_stream() -> None:
