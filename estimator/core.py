@@ -34,12 +34,14 @@ Deviations, all optional and off in the paper's path:
 from __future__ import annotations
 
 import math
+import struct
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from numpy.polynomial import Polynomial
 from numpy.typing import NDArray
 
+from .errors import InputError
 from .model import FloatArray
 
 #: Eigenvalues of Sigma below ``PINV_RTOL * largest eigenvalue`` count as zero (numerical rank).
@@ -156,6 +158,8 @@ def compose_cubics(outer: FloatArray, inner: FloatArray) -> FloatArray:
     shape = np.broadcast_shapes(outer.shape[:-1], inner.shape[:-1])
     o = np.broadcast_to(outer, (*shape, 4)).reshape(-1, 4)
     q = np.broadcast_to(inner, (*shape, 4)).reshape(-1, 4)
+    from numpy.polynomial import Polynomial  # model building only, not the frame path
+
     out = np.zeros((o.shape[0], 10))
     for row in range(o.shape[0]):
         poly = Polynomial(o[row, ::-1])(Polynomial(q[row, ::-1]))
@@ -218,3 +222,148 @@ def smooth_ratios(r: FloatArray, s: Any, prev: FloatArray | None = None) -> Floa
         state = (1.0 - st[t]) * r[:, t] + st[t] * state
         out[:, t] = state
     return out
+
+
+def frame_path(
+    M_ll: FloatArray,
+    M_th: FloatArray,
+    *,
+    n_points: int,
+    shift: list[float],
+    gain: list[float] | None,
+    raw_lo: float,
+    raw_hi: float,
+    max_points: bool,
+    smoothing: float,
+    d_min_is_top: bool,
+    ranks: list[int],
+    consts: list[float],
+    confidence_scale: float,
+    reject: Callable[[Any], None],
+    result: Callable[[list[float], list[float], float], Any],
+) -> tuple[Callable[[Any], None], Callable[[Any], Any], Callable[[], None], FloatArray]:
+    """The per-frame forward path of one estimator, as closures over its arrays.
+
+    ``M_ll`` (P*N, 21): the log-likelihood rows; ``M_th`` (P*15, 26 or 56): the pattern-angle
+    rows (56 columns: the fitted DIP's powers u^4 .. u^9 are features too). ``shift``/``gain``
+    map a raw frame to ``u = gain * raw - shift`` (``gain`` None: ones). ``reject(raw)``
+    raises the InputError that names a frame outside ``[raw_lo, raw_hi]``; ``result(angles,
+    ratios, confidence)`` builds the returned value.
+
+    Returns ``(features, frame, reset, F)``: ``features(raw)`` writes F(u) into the buffer
+    ``F`` (nf,); ``reset()`` forgets the ratio smoothing's state; ``frame(raw)`` is one
+    estimate: features -> one matvec for every log L_pn (eq 4)
+    -> max over each pattern's points (eq 5, one reduction) -> softmax of P floats (eq 6) and
+    the ratio smoothing -> one matvec for every pattern's angles and one P-vector product that
+    mixes them (eq 7) -> confidence.
+
+    Why closures: a reader at glove rate sleeps between frames and wakes with its caches cold,
+    where every Python step costs several times its warm price; here every constant is a
+    closure cell (no attribute or global lookups), the powers and the softmax are unrolled,
+    and the numpy calls write into buffers that stay put (struct writes the features at a
+    third of the price of ``ndarray[:] = list``). ``frame`` keeps the smoothing's state; one
+    pair of closures must not be called by two threads at once.
+    """
+    n_ll, nf = M_ll.shape[0], M_th.shape[1]
+    P, N = n_ll // n_points, n_points
+    dip_powers = nf > 26
+    F = np.zeros(nf)
+    F_ll = F[: M_ll.shape[1]]
+    F_buf = F.data
+    pack_F = struct.Struct(f"{nf}d").pack_into
+    ll = np.zeros(n_ll)
+    ll_pn = ll.reshape(P, N)
+    lp_buf = np.zeros(P)
+    th = np.zeros(M_th.shape[0])
+    th_pj = th.reshape(P, -1)
+    r_arr = np.zeros(P)
+    r_buf = r_arr.data
+    pack_r = struct.Struct(f"{P}d").pack_into
+    angles = np.zeros(th_pj.shape[1])
+    dot, exp, log, chi2 = np.dot, math.exp, math.log, chi2_sf
+    max_reduce: Any = np.maximum.reduce  # positional out: half the price of ndarray.max
+    s0, s1, s2, s3, s4 = shift
+    g0, g1, g2, g3, g4 = gain if gain is not None else (1.0,) * 5
+    scaled = gain is not None
+    keep = 1.0 - smoothing
+    rank0 = ranks[0]
+    state: list[list[float] | None] = [None]  # the smoothing's previous ratios
+
+    def features(raw: Any) -> None:
+        try:
+            v0, v1, v2, v3, v4 = raw
+            ok = (
+                raw_lo <= v0 <= raw_hi
+                and raw_lo <= v1 <= raw_hi
+                and raw_lo <= v2 <= raw_hi
+                and raw_lo <= v3 <= raw_hi
+                and raw_lo <= v4 <= raw_hi
+            )  # false for NaN
+        except (ValueError, TypeError) as err:
+            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
+        if not ok:
+            reject(raw)
+        if scaled:
+            u0, u1, u2 = g0 * v0 - s0, g1 * v1 - s1, g2 * v2 - s2
+            u3, u4 = g3 * v3 - s3, g4 * v4 - s4
+        else:
+            u0, u1, u2, u3, u4 = v0 - s0, v1 - s1, v2 - s2, v3 - s3, v4 - s4
+        q0, q1, q2, q3, q4 = u0 * u0, u1 * u1, u2 * u2, u3 * u3, u4 * u4
+        c0, c1, c2, c3, c4 = q0 * u0, q1 * u1, q2 * u2, q3 * u3, q4 * u4
+        if not dip_powers:
+            pack_F(F_buf, 0, q0, u0 * u1, u0 * u2, u0 * u3, u0 * u4, q1, u1 * u2, u1 * u3,
+                   u1 * u4, q2, u2 * u3, u2 * u4, q3, u3 * u4, q4, u0, u1, u2, u3, u4, 1.0,
+                   c0, c1, c2, c3, c4)  # fmt: skip
+            return
+        d0, d1, d2, d3, d4 = c0 * u0, c1 * u1, c2 * u2, c3 * u3, c4 * u4  # u^4
+        e0, e1, e2, e3, e4 = d0 * u0, d1 * u1, d2 * u2, d3 * u3, d4 * u4
+        f0, f1, f2, f3, f4 = e0 * u0, e1 * u1, e2 * u2, e3 * u3, e4 * u4
+        h0, h1, h2, h3, h4 = f0 * u0, f1 * u1, f2 * u2, f3 * u3, f4 * u4
+        i0, i1, i2, i3, i4 = h0 * u0, h1 * u1, h2 * u2, h3 * u3, h4 * u4
+        j0, j1, j2, j3, j4 = i0 * u0, i1 * u1, i2 * u2, i3 * u3, i4 * u4  # u^9
+        pack_F(F_buf, 0, q0, u0 * u1, u0 * u2, u0 * u3, u0 * u4, q1, u1 * u2, u1 * u3,
+               u1 * u4, q2, u2 * u3, u2 * u4, q3, u3 * u4, q4, u0, u1, u2, u3, u4, 1.0,
+               c0, c1, c2, c3, c4, d0, d1, d2, d3, d4, e0, e1, e2, e3, e4,
+               f0, f1, f2, f3, f4, h0, h1, h2, h3, h4, i0, i1, i2, i3, i4,
+               j0, j1, j2, j3, j4)  # fmt: skip
+
+    def frame(raw: Any) -> Any:
+        features(raw)
+        dot(M_ll, F_ll, ll)  # eq 4, (P*N,)
+        if max_points:
+            max_reduce(ll_pn, 1, None, lp_buf)  # eq 5
+            lp = lp_buf.tolist()
+        else:  # logmeanexp
+            lp = []
+            for row in ll_pn.tolist():
+                m = max(row)
+                lp.append(m + log(sum(exp(v - m) for v in row) / N))
+        top = max(lp)
+        r = []
+        total = 0.0
+        for v in lp:
+            v = exp(v - top)
+            r.append(v)
+            total += v
+        inv = 1.0 / total
+        prev = state[0]
+        if smoothing <= 0.0:
+            r = [v * inv for v in r]  # eq 6
+        elif prev is None:
+            r = state[0] = [v * inv for v in r]
+        else:
+            r = state[0] = [keep * (v * inv) + smoothing * b for v, b in zip(r, prev, strict=True)]
+        pack_r(r_buf, 0, *r)
+        dot(M_th, F, th)  # every pattern's angles, (P*15,)
+        dot(r_arr, th_pj, angles)  # eq 7
+        if d_min_is_top:
+            d_min, rank = -2.0 * top, rank0
+        else:
+            k = int(ll.argmax())
+            d_min, rank = -2.0 * (float(ll[k]) - consts[k]), ranks[k]
+        return result(angles.tolist(), r, chi2(d_min / confidence_scale, rank))
+
+    def reset() -> None:
+        state[0] = None
+
+    return features, frame, reset, F

@@ -58,7 +58,6 @@ else :class:`InputError` — never angles from garbage.
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -85,8 +84,6 @@ _ONE = 20
 _CUBE = 21
 _HIGH = 26
 BATCH_CHUNK = 2048  # frames per chunk: the (P*N, chunk) log-likelihoods stay cache-sized
-# eq 5 on the per-frame path: the ufunc's reduce called positionally costs half of ndarray.max
-_max_reduce: Any = np.maximum.reduce
 
 
 def feature_index(i: int, k: int) -> int:
@@ -216,36 +213,27 @@ class Estimator:
         self._n_features = nf
         self._M_ll = np.ascontiguousarray(rows_ll.reshape(P * N, nf)[:, :N_QUADRATIC])
         self._M_th = np.ascontiguousarray(rows_th.reshape(P * N_JOINTS, nf))
-        # the per-frame path's state: its buffers (views that stay put, so each frame is the
-        # same few numpy calls writing into memory that was written the frame before), the
-        # calibration and ranks as Python floats
-        self._F = np.zeros(nf)
-        self._F_ll = self._F[:N_QUADRATIC]
-        self._ll = np.zeros(P * N)
-        self._ll_pn = self._ll.reshape(P, N)
-        self._lp = np.zeros(P)
-        self._th = np.zeros(P * N_JOINTS)
-        self._th_pj = self._th.reshape(P, N_JOINTS)
-        self._r = np.zeros(P)
-        self._angles = np.zeros(N_JOINTS)
-        # Python floats into those buffers: struct writes them at a third of ndarray[:] = list
-        self._pack_F = struct.Struct(f"{nf}d").pack_into
-        self._pack_r = struct.Struct(f"{P}d").pack_into
-        self._F_buf = self._F.data  # a memoryview of the buffer
-        self._r_buf = self._r.data
-        self._max_points = point_aggregate == "max"
-        self._top_is_d_min = (
-            likelihood == "paper"
-            and point_aggregate == "max"
-            and bool(np.all(rank == rank.flat[0]))
-        )
-        self._shift_list = [float(v) for v in self._shift]
-        self._gain_list = [float(v) for v in self.gain]
-        self._const_list = [float(v) for v in self._const_flat]
-        self._rank_list = [int(v) for v in self._rank_flat]
         self._ranks_equal = bool(np.all(rank == rank.flat[0]))
         self._rank0 = int(rank.flat[0])
-        self._r_prev: list[float] | None = None
+        # the per-frame path (core.frame_path): closures over buffers that stay put, so each
+        # frame is the same few numpy calls writing into memory written the frame before
+        self._frame_features, self._frame, self._frame_reset, self._F = core.frame_path(
+            self._M_ll,
+            self._M_th,
+            n_points=N,
+            shift=[float(v) for v in self._shift],
+            gain=[float(v) for v in self.gain] if self._scaled else None,
+            raw_lo=float(self.raw_lo),
+            raw_hi=float(self.raw_hi),
+            max_points=point_aggregate == "max",
+            smoothing=self.ratio_smoothing,
+            d_min_is_top=likelihood == "paper" and point_aggregate == "max" and self._ranks_equal,
+            ranks=[int(v) for v in self._rank_flat],
+            consts=[float(v) for v in self._const_flat],
+            confidence_scale=self.confidence_scale,
+            reject=lambda raw: self._reject(np.array(raw, dtype=np.float64)),
+            result=PlainEstimate,
+        )
 
     @staticmethod
     def _put_poly(rows: FloatArray, coef: FloatArray, cols: tuple[int, ...]) -> None:
@@ -304,42 +292,7 @@ class Estimator:
     # ------------------------------------------------------------------ one frame
     def reset(self) -> None:
         """Forget the ratio smoothing's state (a new stream begins)."""
-        self._r_prev = None
-
-    def _features(self, raw: Any) -> list[float]:
-        """F(u) of one frame, in plain Python floats; InputError for a frame that is not 5
-        finite numbers within the glove's range (the check is inline: one call fewer)."""
-        try:
-            v0, v1, v2, v3, v4 = raw
-            lo, hi = self.raw_lo, self.raw_hi
-            ok = (
-                lo <= v0 <= hi
-                and lo <= v1 <= hi
-                and lo <= v2 <= hi
-                and lo <= v3 <= hi
-                and lo <= v4 <= hi
-            )  # false for NaN
-        except (ValueError, TypeError) as err:
-            raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
-        if not ok:
-            self._reject(np.array(raw, dtype=np.float64))
-        s0, s1, s2, s3, s4 = self._shift_list
-        if self._scaled:
-            g0, g1, g2, g3, g4 = self._gain_list
-            u0, u1, u2 = g0 * v0 - s0, g1 * v1 - s1, g2 * v2 - s2
-            u3, u4 = g3 * v3 - s3, g4 * v4 - s4
-        else:
-            u0, u1, u2, u3, u4 = v0 - s0, v1 - s1, v2 - s2, v3 - s3, v4 - s4
-        q0, q1, q2, q3, q4 = u0 * u0, u1 * u1, u2 * u2, u3 * u3, u4 * u4
-        c0, c1, c2, c3, c4 = q0 * u0, q1 * u1, q2 * u2, q3 * u3, q4 * u4
-        feats = [q0, u0 * u1, u0 * u2, u0 * u3, u0 * u4, q1, u1 * u2, u1 * u3, u1 * u4,
-                 q2, u2 * u3, u2 * u4, q3, u3 * u4, q4, u0, u1, u2, u3, u4, 1.0,
-                 c0, c1, c2, c3, c4]  # fmt: skip
-        if self._dip_fitted:
-            for _ in range(6):  # u^4 .. u^9
-                c0, c1, c2, c3, c4 = c0 * u0, c1 * u1, c2 * u2, c3 * u3, c4 * u4
-                feats += (c0, c1, c2, c3, c4)
-        return feats
+        self._frame_reset()
 
     def estimate_plain(self, raw: Any) -> PlainEstimate:
         """Angles, ratios and confidence of one frame ``raw`` (5,) in glove units, as plain
@@ -352,40 +305,10 @@ class Estimator:
         contiguous matrix), and Python touches only the P pattern figures: features -> one
         matvec for every log L_pn (eq 4) -> max over each pattern's points (eq 5, one
         reduction) -> softmax of P floats (eq 6) -> one matvec for every pattern's angles and
-        one P-vector product that mixes them (eq 7)."""
-        self._pack_F(self._F_buf, 0, *self._features(raw))
-        ll = self._ll
-        np.dot(self._M_ll, self._F_ll, ll)  # eq 4, (P*N,)
-        if self._max_points:
-            _max_reduce(self._ll_pn, 1, None, self._lp)  # eq 5
-            lp = self._lp.tolist()
-        else:  # logmeanexp
-            N = self.N
-            lp = []
-            for row in self._ll_pn.tolist():
-                m = max(row)
-                lp.append(m + math.log(sum(math.exp(v - m) for v in row) / N))
-        top = max(lp)
-        e = [math.exp(v - top) for v in lp]
-        inv = 1.0 / sum(e)
-        r = [v * inv for v in e]  # eq 6
-        s = self.ratio_smoothing
-        if s > 0.0:
-            prev = self._r_prev
-            if prev is not None:
-                r = [(1.0 - s) * a + s * b for a, b in zip(r, prev, strict=True)]
-            self._r_prev = r
-        self._pack_r(self._r_buf, 0, *r)
-        np.dot(self._M_th, self._F, self._th)  # every pattern's angles, (P*15,)
-        np.dot(self._r, self._th_pj, self._angles)  # eq 7
-        if self._top_is_d_min:
-            d_min, k_rank = -2.0 * top, self._rank0
-        else:
-            k = int(ll.argmax())
-            d_min, k_rank = -2.0 * (float(ll[k]) - self._const_list[k]), self._rank_list[k]
-        return PlainEstimate(
-            self._angles.tolist(), r, core.chi2_sf(d_min / self.confidence_scale, k_rank)
-        )
+        one P-vector product that mixes them (eq 7). The path itself is
+        :func:`gloved.estimator.core.frame_path`, closures built once per estimator."""
+        e: PlainEstimate = self._frame(raw)
+        return e
 
     def estimate(self, raw: Any) -> Estimate:
         """:meth:`estimate_plain` as arrays."""
@@ -394,8 +317,8 @@ class Estimator:
 
     def pattern_angles(self, raw: Any) -> NDArray[np.float64]:
         """theta_pij (P, 15) of one frame: every pattern's own angles before eq 7 (diagnostic)."""
-        F = np.array(self._features(raw))
-        return (self._M_th @ F).reshape(self.P, N_JOINTS)
+        self._frame_features(raw)
+        return (self._M_th @ self._F).reshape(self.P, N_JOINTS)
 
     def _reject(self, u: FloatArray) -> None:
         if not np.all(np.isfinite(u)):
