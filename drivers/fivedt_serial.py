@@ -46,6 +46,7 @@ from .fivedt_lexers import (
     FiveDTUltraSerialLexer,
     UltraPacket,
     UltraVariant,
+    encode_dg16_info,
     encode_serial_frame,
     encode_serial_info,
     encode_ultra_packet,
@@ -206,11 +207,13 @@ def _first_ultra_packet(
     confirm: int = ULTRA_CONFIRM,
 ) -> UltraPacket | None:
     """The first packet that ends a run of ``confirm`` back-to-back verified packets (the ones
-    before it are dropped, counted as ``skipped_unconfirmed``), or None at the deadline."""
+    before it are dropped, counted as ``skipped_unconfirmed``), or None at the deadline. A Data
+    Glove 16 also needs its info packet first (its data packets do not name the hand; VRPN's
+    reset waits for one too, ``vrpn_5DT16.C`` L83-102)."""
     while True:
         pkt = lexer.pop_packet()
         if pkt is not None:
-            if pkt.run >= confirm:
+            if pkt.run >= confirm and (pkt.variant.packing != "dg16" or pkt.hand != "unknown"):
                 return pkt
             lexer.counters["skipped_unconfirmed"] += 1
             continue
@@ -464,6 +467,11 @@ class FiveDTUltraSerialFake(FakeProtocol):
     this hand's then the other hand's (packets alternate, as on the kit); ``info_every``: an
     info packet (type byte | 0x80) after every N frames. ``raw`` goes to slots 0/3/6/9/12,
     ``fill`` to the other 11 sensors.
+
+    ``packing="dg16"``: the Data Glove 16 layout VRPN's ``vrpn_5dt16`` reads (``<D`` data
+    packets, ``<I`` info packets, see fivedt_lexers): an info packet before the first frame
+    after power-on and after every ``info_every`` frames (default 25), as VRPN's reset waits
+    up to 2 s for one (``vrpn_5DT16.C`` L83-102); ``two_gloves`` is not available there.
     """
 
     spec = FIVEDT_ULTRA_SERIAL_SPEC
@@ -485,13 +493,23 @@ class FiveDTUltraSerialFake(FakeProtocol):
         super().__init__(hand=hand)
         self.variant = UltraVariant(packing, checksum)
         _ = self.variant.length  # validates packing
+        self.dg16 = packing == "dg16"
+        if self.dg16 and two_gloves:
+            raise ValueError("two_gloves: the Data Glove 16 layout carries no type byte")
         self.type_byte = (model & 0x7E) | (1 if hand == "left" else 0)
+        if self.dg16 and info_every is None:
+            info_every = 25
         self.version, self.two_gloves, self.info_every, self.fill = (
             version,
             two_gloves,
             info_every,
             fill,
         )
+        self._announced = False  # the Data Glove 16's info packet since power-on
+
+    def reset(self) -> None:
+        super().reset()
+        self._announced = False
 
     def values16(self, raw: Sequence[float]) -> list[int]:
         values = [self.fill] * N_SENSORS
@@ -502,7 +520,10 @@ class FiveDTUltraSerialFake(FakeProtocol):
     def encode_frame(self, raw: Sequence[float], seq: int) -> bytes:
         values = self.values16(raw)
         self.last_encoded = tuple(float(values[s]) for s in FIVE_SLOTS)
-        out = encode_ultra_packet(values, self.type_byte, self.version, self.variant)
+        out = b""
+        if self.dg16 and not self._announced:
+            out, self._announced = self.info_packet(), True
+        out += encode_ultra_packet(values, self.type_byte, self.version, self.variant)
         if self.two_gloves:
             out += encode_ultra_packet(values, self.type_byte ^ 1, self.version, self.variant)
         if self.info_every and (seq + 1) % self.info_every == 0:
@@ -510,6 +531,8 @@ class FiveDTUltraSerialFake(FakeProtocol):
         return out
 
     def info_packet(self) -> bytes:
+        if self.dg16:
+            return encode_dg16_info(right_hand=self.hand == "right")
         return encode_ultra_packet(
             [0] * N_SENSORS, self.type_byte | ULTRA_INFO_BIT, self.version, self.variant
         )
@@ -518,10 +541,12 @@ class FiveDTUltraSerialFake(FakeProtocol):
         return []  # the kit is transmit-only
 
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
+        n = self.variant.length
+        frame = frame[-n:] if self.dg16 else frame[:n]  # the data packet alone
         if kind == "bad_checksum":
-            k = self.variant.length - 2  # the first packet's checksum
+            k = n - 2
             return frame[:k] + bytes((frame[k] ^ rng.randint(1, 255),)) + frame[k + 1 :]
-        return super().corrupt(frame[: self.variant.length], kind, rng)
+        return super().corrupt(frame, kind, rng)
 
 
 class FiveDTSerialFake(FakeProtocol):
