@@ -3,13 +3,105 @@
 - :func:`free_port`: a free TCP port on loopback, for a Zenoh endpoint ``tcp/127.0.0.1:<port>``;
 - :func:`stand_in_model`: a small valid model of a glove type, fitted from the estimator's
   synthetic trials scaled into the glove's raw range, for runs that test streaming rather than
-  accuracy when the shipped model (``make models``) has not been built.
+  accuracy when the shipped model (``make models``) has not been built;
+- :func:`spawn`, :func:`die_with_parent` and :func:`exit_with_parent`: a child process that
+  cannot outlive the process that started it, however that one ends (the kernel's parent-death
+  signal);
+- :func:`stop_on_signals`: SIGTERM and SIGHUP become :class:`Stopped` (a KeyboardInterrupt), so
+  the ``finally`` blocks that stop the children run when the parent is told to stop.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
+import os
 import pathlib
+import signal
 import socket
+import subprocess
+import sys
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any
+
+#: prctl(2) option: the signal the kernel sends this process when its parent thread exits
+PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> Callable[[], None] | None:
+    """A ``preexec_fn`` for :class:`subprocess.Popen`: the child gets ``sig`` when the thread
+    that started it ends, so it never outlives its parent, even one killed with SIGKILL.
+
+    ``prctl(PR_SET_PDEATHSIG)`` (Linux) ties the child to the *thread* that forked it: start
+    children from a thread that lives as long as they should (the main thread, as the demo, the
+    soak and the test helpers do). The check of the parent's pid after the prctl closes the race
+    of a parent that died before it. None where the call does not exist (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    libc = ctypes.CDLL(None, use_errno=True)
+    prctl = libc.prctl
+    parent = os.getpid()
+
+    def preexec() -> None:
+        prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+        if os.getppid() != parent:  # the parent is already gone
+            os.kill(os.getpid(), sig)
+
+    return preexec
+
+
+def exit_with_parent(sig: int = signal.SIGTERM) -> bool:
+    """Have the kernel send this process ``sig`` when its parent ends (make, a shell, a test);
+    False where that cannot be asked for (not Linux)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    parent = os.getppid()
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(sig), 0, 0, 0)
+    if os.getppid() != parent:  # it ended before we asked
+        os.kill(os.getpid(), sig)
+    return True
+
+
+def spawn(argv: list[str], *, death_signal: int = signal.SIGTERM, **kwargs: Any) -> Any:
+    """:class:`subprocess.Popen` of ``argv`` whose process gets ``death_signal`` when this
+    thread ends (:func:`die_with_parent`); ``kwargs`` as for Popen."""
+    return subprocess.Popen(argv, preexec_fn=die_with_parent(death_signal), **kwargs)
+
+
+class Stopped(KeyboardInterrupt):
+    """Raised in the main thread by :func:`stop_on_signals` when SIGTERM or SIGHUP arrives; a
+    KeyboardInterrupt, so code that stops cleanly on Ctrl-C stops cleanly on these too."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def stop_on_signals(
+    signals: tuple[int, ...] = (signal.SIGTERM, signal.SIGHUP),
+) -> Iterator[None]:
+    """While inside: each of ``signals`` raises :class:`Stopped` in the main thread (once; the
+    same signals are ignored during the cleanup that follows, so a second one cannot cut the
+    ``finally`` blocks short). The previous handlers are restored on the way out."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.getsignal(s) for s in signals}
+
+    def handler(signum: int, frame: object) -> None:
+        for s in signals:
+            signal.signal(s, signal.SIG_IGN)
+        raise Stopped(signum)
+
+    for s in signals:
+        signal.signal(s, handler)
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
 
 
 def free_port() -> int:

@@ -25,7 +25,7 @@ import numpy as np
 import zenoh
 
 from gloved.testing import free_port as free_port
-from gloved.testing import stand_in_model
+from gloved.testing import spawn, stand_in_model
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -46,7 +46,7 @@ class Gloved:
 
     def __init__(self, args: list[str], env: dict[str, str] | None = None) -> None:
         self.endpoint = ""
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, "-m", "gloved.daemon.main", *args],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE,
@@ -158,7 +158,7 @@ class Subscriber:
 
     def __init__(self, endpoint: str, key: str, out: pathlib.Path) -> None:
         self.out = out
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, "-c", SUBSCRIBER_SCRIPT, endpoint, key, str(out)],
             stdout=subprocess.PIPE,
             text=True,
