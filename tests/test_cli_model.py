@@ -134,11 +134,11 @@ def test_bad_input_gives_one_clear_line(tmp_path, capsys):
     bad = tmp_path / "bad.csv"
     bad.write_text("trial,pattern\n1,x\n")
     assert (
-        glovectl.main(["fit", "--glove", "dg5-vhand", "-o", str(tmp_path / "m.npz"), str(bad)]) == 1
+        glovectl.main(["fit", "--glove", "dg5-vhand", "-o", str(tmp_path / "m.npz"), str(bad)]) == 2
     )
     err = capsys.readouterr().err
     assert err.startswith("glovectl fit: ") and "bad.csv" in err and "missing column" in err
-    assert glovectl.main(["evaluate", "--model", str(tmp_path / "absent.npz"), str(bad)]) == 1
+    assert glovectl.main(["evaluate", "--model", str(tmp_path / "absent.npz"), str(bad)]) == 2
     assert "glovectl evaluate: " in capsys.readouterr().err
 
 
@@ -148,9 +148,22 @@ def test_fit_refuses_a_recording_of_another_glove(recordings, tmp_path, capsys):
         glovectl.main(
             ["fit", "--glove", "dg5-vhand", "-o", str(tmp_path / "m.npz"), str(d / "train.csv")]
         )
-        == 1
+        == 2
     )
     assert "wrong --glove" in capsys.readouterr().err
+
+
+def test_evaluate_refuses_a_model_of_another_glove(recordings, capsys):
+    """A model for another glove type is refused by name (exit 2): given --glove, by the
+    model's own glove type; without it, by the recordings' sensor range."""
+    d, _, _ = recordings  # 5DT counts
+    test = str(d / "test.csv")
+    assert glovectl.main(["evaluate", "--model", "5dt-ultra", "--glove", "dg5-vhand", test]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'5dt-ultra'" in err and "dg5-vhand" in err
+    assert glovectl.main(["evaluate", "--model", "dg5-vhand", test]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "a dg5-vhand model" in err and "outside the range" in err
 
 
 def test_subprocess_without_tty_draws_no_progress_bar(recordings, tmp_path):

@@ -25,6 +25,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from gloved.cli import SECONDS, TIMEOUT, number_type
 from gloved.daemon import config as config_mod
 from gloved.daemon import wire
 
@@ -39,7 +40,7 @@ def add_connection_args(p: argparse.ArgumentParser) -> None:
         help=f"Zenoh endpoint of gloved (default {config_mod.DEFAULT_ENDPOINT})",
     )
     p.add_argument("--config", metavar="FILE", help="gloved's config file (to find it)")
-    p.add_argument("--timeout", type=float, default=2.0, help="query timeout, seconds")
+    p.add_argument("--timeout", type=TIMEOUT, default=2.0, help="query timeout, seconds")
 
 
 def open_session(args: argparse.Namespace) -> Any:
@@ -502,7 +503,16 @@ def cmd_watch(args: argparse.Namespace) -> int:
         finally:
             if tty:
                 sys.stdout.write("\x1b[?25h\n")
-        return 0 if latest.poses else 1
+        if not latest.poses:
+            print(
+                f"glovectl: no pose from {gid} "
+                + (f"in {args.seconds:g} s" if args.seconds else "before it was stopped")
+                + " (is it streaming? "
+                "`glovectl status` shows its state)",
+                file=sys.stderr,
+            )
+            return 1
+        return 0
     finally:
         for s in subs:
             s.undeclare()
@@ -516,15 +526,22 @@ def _calibrate_get(
     """One request on the glove's ``@calibrate`` key: (reply, None) or (None, why not)."""
     key = wire.key(gid, wire.CALIBRATE)
     replies = list(session.get(key, payload=wire.pack(request), timeout=timeout))
+    if replies and replies[0].err is not None:
+        try:
+            why = payload_of(replies[0].err).get("error")
+        except ValueError:
+            why = "an undecodable error reply"
+        return None, f"refused: {why}"
     if not replies:
         return None, (
             f"gloved did not answer on {key} (with access control on, calibrate "
             "through the control socket: --connect "
             "unixsock-stream//run/gloved/control.sock; docs/configuration.md)"
         )
-    if replies[0].err is not None:
-        return None, f"refused: {payload_of(replies[0].err).get('error')}"
-    return payload_of(replies[0].ok), None
+    try:
+        return payload_of(replies[0].ok), None
+    except ValueError as err:
+        return None, f"gloved's reply could not be decoded ({err})"
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -643,7 +660,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("watch", help="live view of one glove's hand")
     add_connection_args(p)
     p.add_argument("glove", nargs="?", help="glove id (or a unique prefix)")
-    p.add_argument("--seconds", type=float, default=0, help="stop after this long (0: never)")
+    p.add_argument("--seconds", type=SECONDS, default=0, help="stop after this long (0: never)")
     p.add_argument("--plain", action="store_true", help="one text line per second, no ANSI")
     p.set_defaults(func=cmd_watch)
 
@@ -651,6 +668,10 @@ def register(subparsers: Any) -> None:
     add_connection_args(p)
     p.add_argument("glove", nargs="?", help="glove id (or a unique prefix)")
     p.add_argument("--user", help="calibrate (and save) for this user")
-    p.add_argument("--hold", type=float, help="seconds to hold each pose (0.2-30)")
-    p.add_argument("--max-seconds", type=float, default=120.0, help="give up after this long")
+    p.add_argument(
+        "--hold",
+        type=number_type("a hold time in seconds", low=0.2, high=30.0),
+        help="seconds to hold each pose (0.2-30)",
+    )
+    p.add_argument("--max-seconds", type=TIMEOUT, default=120.0, help="give up after this long")
     p.set_defaults(func=cmd_calibrate)

@@ -11,6 +11,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 #: modules providing subcommands (each has ``register(subparsers)``)
 COMMAND_MODULES = (
@@ -23,8 +24,16 @@ COMMAND_MODULES = (
 )
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """A parser whose usage errors are one line naming the problem and where to look (exit 2);
+    every subcommand's parser is one too (argparse makes them of the parent's class)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message}; see `{self.prog} --help`\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="glovectl", description="Talk to the gloved service, fake gloves and glove models."
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -45,6 +54,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except Exception as err:  # the last line of defence: one line, no traceback
+        print(
+            f"glovectl {args.command}: {_describe(err)}; fix: see `glovectl {args.command} "
+            "--help`, or report this with the command you ran",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _describe(err: BaseException) -> str:
+    """One line for an error nobody translated: its type and the first line of its message
+    (Zenoh's errors append source paths after two spaces and "at")."""
+    text = str(err).split("  at ", 1)[0].strip().splitlines()
+    return f"{type(err).__name__}: {text[0]}" if text else type(err).__name__
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ import sys
 from typing import Any
 
 from gloved.estimator import ModelError
+from gloved.estimator.joints import JOINT_NAMES
 from gloved.modelling.evaluate import CubicBaseline, score_predictor, table_iii
 from gloved.modelling.fitting import (
     FitOptions,
@@ -51,7 +52,16 @@ def register(subparsers: Any) -> None:
         description="Estimate every sample of the recordings and print the mean absolute error "
         "per finger and overall (seed paper Table III layout).",
     )  # fmt: skip
-    ev.add_argument("--model", required=True, type=pathlib.Path, help="model file (.npz)")
+    ev.add_argument(
+        "--model",
+        required=True,
+        help=f"model file (.npz), or a glove type for its shipped model ({', '.join(GLOVE_TYPES)})",
+    )
+    ev.add_argument(
+        "--glove",
+        choices=GLOVE_TYPES,
+        help="the glove type the recordings are from: a model for another glove type is refused",
+    )
     ev.add_argument("files", nargs="+", type=pathlib.Path, metavar="FILE", help="recording CSV")
     ev.add_argument("--json", action="store_true", help="print the figures as JSON on stdout")
     ev.add_argument("--adapt", choices=adapt_choices(), default="calibrate",
@@ -107,9 +117,43 @@ def register(subparsers: Any) -> None:
     ev.set_defaults(func=_evaluate)
 
 
+#: a joint's mean error beyond this (degrees) is no estimate of a hand: a model for another
+#: glove, or recordings in other units
+ABSURD_ERROR_DEG = 90.0
+
+
 def _fail(command: str, err: Exception) -> int:
+    """One line; exit 2 for bad input (a file that is missing, malformed or of the wrong kind),
+    1 for a failure at run time (a write that failed, a fit that did not converge)."""
     print(f"glovectl {command}: {err}", file=sys.stderr)
-    return 1
+    bad_input = isinstance(err, RecordingError | FileNotFoundError | IsADirectoryError) or (
+        isinstance(err, ModelError | ValueError) and not isinstance(err, OSError)
+    )
+    return 2 if bad_input else 1
+
+
+def _check_range(model: Any, trials: list[Any], name: str) -> None:
+    """Refuse recordings whose sensor values lie outside the model's glove's raw range (5 %
+    margin), as ``fit`` does: they are from another glove type."""
+    lo, hi = float(model.raw_min), float(model.raw_max)
+    margin = 0.05 * (hi - lo)
+    for tr in trials:
+        if tr.sensors.min() < lo - margin or tr.sensors.max() > hi + margin:
+            raise ValueError(
+                f"{tr.source or '<memory>'}: trial {tr.trial!r} has sensor values "
+                f"{tr.sensors.min():g}..{tr.sensors.max():g}, outside the range [{lo:g}, "
+                f"{hi:g}] of {name} (a {model.glove_type} model); fix: a model for the glove "
+                "these recordings are from (--glove TYPE checks it)"
+            )
+
+
+def _model_path(text: str) -> pathlib.Path:
+    """``--model``: a file, or a glove type naming its shipped model."""
+    from gloved.estimator import default_model_path
+
+    if text in GLOVE_TYPES and not pathlib.Path(text).exists():
+        return pathlib.Path(str(default_model_path(text)))
+    return pathlib.Path(text)
 
 
 def _fit(args: argparse.Namespace) -> int:
@@ -132,8 +176,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     from gloved.estimator import Model
 
     try:
-        model = Model.load(args.model)
+        model = Model.load(_model_path(args.model), glove_type=args.glove)
         trials = read_recordings(args.files)
+        _check_range(model, trials, args.model)
         result = evaluate_model(
             model, trials, adapt=args.adapt, hand_size_cm=args.hand_size,
             likelihood=args.likelihood, point_aggregate=args.point_aggregate,
@@ -146,6 +191,15 @@ def _evaluate(args: argparse.Namespace) -> int:
             baseline = score_predictor(trials, fitted.predict)
     except (RecordingError, ModelError, ValueError, OSError) as err:
         return _fail("evaluate", err)
+    worst = int(result.per_joint.argmax())
+    if result.per_joint[worst] > ABSURD_ERROR_DEG:
+        print(
+            f"glovectl evaluate: warning: mean error of {JOINT_NAMES[worst]} is "
+            f"{result.per_joint[worst]:.1f}°, beyond what any joint bends: is {args.model} (a "
+            f"{model.glove_type} model) for the glove these recordings are from? (--glove "
+            "TYPE refuses a model for another glove type)",
+            file=sys.stderr,
+        )
     if args.json:
         doc = result.to_json()
         if baseline is not None:

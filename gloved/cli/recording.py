@@ -14,11 +14,14 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import pathlib
 import sys
 import threading
 import time
 from typing import Any
 
+from gloved.cli import RATE, SECONDS
 from gloved.cli.daemon import add_connection_args, open_session, payload_of, pick_glove
 from gloved.daemon import wire
 from gloved.drivers.recording_format import RecordingWriter
@@ -27,7 +30,23 @@ from gloved.drivers.recording_format import RecordingWriter
 RECORD_EXTRA = ("seq", "device_seq", "confidence")
 
 
+def _writable(path: str) -> str | None:
+    """Why ``path`` cannot be written as a new file (None: it can), said with the fix."""
+    folder = pathlib.Path(path).parent
+    if pathlib.Path(path).is_dir():
+        return f"{path} is a folder; fix: give a file name, e.g. {path.rstrip('/')}/take1.csv"
+    if not folder.is_dir():
+        return f"no folder {folder} for {path}; fix: create it (mkdir -p {folder}) or pick another"
+    if not os.access(folder, os.W_OK | os.X_OK):
+        return f"cannot write in {folder}; fix: pick a folder you may write to"
+    return None
+
+
 def cmd_record(args: argparse.Namespace) -> int:
+    problem = _writable(args.file)
+    if problem:
+        print(f"glovectl record: {problem}", file=sys.stderr)
+        return 2
     session = open_session(args)
     sub = None
     count = 0
@@ -44,7 +63,12 @@ def cmd_record(args: argparse.Namespace) -> int:
             with lock:
                 rows.append(p)
 
-        with open(args.file, "w", newline="") as fh:
+        try:
+            fh = open(args.file, "w", newline="")  # noqa: SIM115 - closed below
+        except OSError as err:
+            print(f"glovectl record: cannot write {args.file}: {err.strerror}", file=sys.stderr)
+            return 1
+        with fh:
             writer = RecordingWriter(fh, wire.JOINT_NAMES, extra=RECORD_EXTRA)
             sub = session.declare_subscriber(wire.key(gid, "pose"), on_pose)
             t0: int | None = None
@@ -113,7 +137,7 @@ def register(subparsers: Any) -> None:
     add_connection_args(p)
     p.add_argument("file", help="output recording CSV (the recording format + seq columns)")
     p.add_argument("glove", nargs="?", help="glove id (or a unique prefix)")
-    p.add_argument("--seconds", type=float, default=0, help="stop after this long (0: Ctrl-C)")
+    p.add_argument("--seconds", type=SECONDS, default=0, help="stop after this long (0: Ctrl-C)")
     p.add_argument("--trial", default="recorded", help="value of the trial column")
     p.add_argument("--pattern", default="", help="value of the pattern column")
     p.set_defaults(func=cmd_record)
@@ -121,7 +145,7 @@ def register(subparsers: Any) -> None:
     p = subparsers.add_parser("replay", help="play a recording through a fake glove on a pty")
     p.add_argument("file", help="recording CSV (its s_* columns are played)")
     p.add_argument("--protocol", default="dg5-vhand", help="fake glove protocol")
-    p.add_argument("--rate", type=float, help="frames per second (default: the recording's)")
+    p.add_argument("--rate", type=RATE, help="frames per second (default: the recording's)")
     p.add_argument("--trial", help="play only this trial")
-    p.add_argument("--seconds", type=float, default=0, help="stop after this long (0: Ctrl-C)")
+    p.add_argument("--seconds", type=SECONDS, default=0, help="stop after this long (0: Ctrl-C)")
     p.set_defaults(func=cmd_replay)

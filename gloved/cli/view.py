@@ -35,6 +35,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from gloved.cli import SECONDS, port_number
 from gloved.cli.daemon import add_connection_args, daemon_status, open_session, payload_of
 from gloved.daemon import wire
 from gloved.estimator.joints import JOINT_NAMES
@@ -320,10 +321,10 @@ def register(subparsers: Any) -> None:
     add_connection_args(p)
     p.add_argument(
         "--port",
-        type=int,
+        type=port_number,
         default=DEFAULT_PORT,
         help=f"port on 127.0.0.1 for the page and its WebSocket (default "
         f"{DEFAULT_PORT}; 0: any free port)",
     )
-    p.add_argument("--seconds", type=float, default=0, help="stop after this long (0: never)")
+    p.add_argument("--seconds", type=SECONDS, default=0, help="stop after this long (0: never)")
     p.set_defaults(func=cmd_view)

@@ -25,12 +25,14 @@ from typing import IO, Any
 
 import numpy as np
 
+from gloved.cli import RATE, SECONDS, TIMEOUT, number_type
+from gloved.cli.glovectl import OneLineParser
 from gloved.soak import checker as sc
 from gloved.soak import faults as soak_faults
 from gloved.soak.fake import SENT_DTYPE
 from gloved.soak.router import command as router_command
 from gloved.soak.subscriber import RECORD_DTYPE, client_config
-from gloved.testing import free_port, stand_in_model
+from gloved.testing import Stopped, free_port, spawn, stand_in_model, stop_on_signals
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 WEST_HOGAN = ROOT.parent / "shared" / "data" / "west_hogan_r2g"
@@ -76,7 +78,8 @@ class LineProc:
     ) -> None:
         self.name = name
         self._log: IO[bytes] = open(log_path, "ab")  # noqa: SIM115 - closed in close()
-        self.proc = subprocess.Popen(
+        # the parent-death signal: no part outlives the soak, even a soak killed with SIGKILL
+        self.proc = spawn(
             argv,
             stdin=subprocess.PIPE if stdin else subprocess.DEVNULL,
             stdout=subprocess.PIPE,
@@ -218,9 +221,23 @@ class Soak:
         self.protocols = [p.strip() for p in args.protocols.split(",") if p.strip()]
         if not self.protocols:
             raise ValueError("--protocols: give at least one, e.g. dg5-vhand,lucidgloves")
+        from gloved.drivers import registry
+
+        unknown = [p for p in self.protocols if p not in registry.FAKES]
+        if unknown:
+            raise ValueError(
+                f"--protocols: no fake glove speaks {', '.join(unknown)}; known: "
+                + ", ".join(sorted(registry.FAKES))
+            )
         self.kinds = (
             tuple(k.strip() for k in args.faults.split(",")) if args.faults else sc.FAULT_KINDS
         )
+        unknown = [k for k in self.kinds if k not in sc.FAULT_KINDS]
+        if unknown:
+            raise ValueError(
+                f"--faults: unknown kind(s) {', '.join(unknown)}; known: "
+                + ", ".join(sc.FAULT_KINDS)
+            )
         self.names = [f"glove{i}" for i in range(args.gloves)]
         if args.router_warmup is not None and args.router_warmup < 1:
             raise ValueError(f"--router-warmup must be at least 1, got {args.router_warmup}")
@@ -686,13 +703,24 @@ def _with_run(rec: np.ndarray, runs: np.ndarray) -> np.ndarray:
     return out
 
 
+def _glove_count(text: str) -> int:
+    """``--gloves``: 1 to 16 fake gloves."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= 16:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of gloves from 1 to 16")
+    return n
+
+
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    p = parser or argparse.ArgumentParser(
-        prog="python -m gloved.soak", description=__doc__.split("\n\n")[0]
-    )
+    p = parser or OneLineParser(prog="python -m gloved.soak", description=__doc__.split("\n\n")[0])
     p.add_argument("--duration", default="30m", help="run length: 90s, 30m, 2h (default 30m)")
-    p.add_argument("--rate", type=float, default=1000.0, help="frames/s per glove (default 1000)")
-    p.add_argument("--gloves", type=int, default=2, help="number of fake gloves (default 2)")
+    p.add_argument("--rate", type=RATE, default=1000.0, help="frames/s per glove (default 1000)")
+    p.add_argument(
+        "--gloves", type=_glove_count, default=2, help="number of fake gloves (default 2)"
+    )
     p.add_argument(
         "--protocols",
         default="dg5-vhand,lucidgloves",
@@ -720,23 +748,23 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     p.add_argument("--keep", action="store_true", help="keep the temporary work directory")
     p.add_argument(
         "--stall-timeout",
-        type=float,
+        type=TIMEOUT,
         default=1.0,
         help="the daemon's stall timeout for the run, s (default 1.0)",
     )
     p.add_argument(
         "--reconnect-max",
-        type=float,
+        type=TIMEOUT,
         default=0.5,
         help="the daemon's reconnect backoff ceiling for the run, s (default 0.5)",
     )
     p.add_argument(
         "--max-reconnect",
-        type=float,
+        type=TIMEOUT,
         default=2.0,
         help="fail when a replugged glove takes longer to stream again, s (default 2)",
     )
-    p.add_argument("--warmup", type=float, default=5.0, help="no faults in the first N s")
+    p.add_argument("--warmup", type=SECONDS, default=5.0, help="no faults in the first N s")
     p.add_argument(
         "--router-warmup",
         type=int,
@@ -748,13 +776,13 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     )
     p.add_argument(
         "--tail",
-        type=float,
+        type=SECONDS,
         default=20.0,
         help="no faults in the last N s, so transient threads settle (default 20)",
     )
     p.add_argument(
         "--max-transit-loss",
-        type=float,
+        type=number_type("a percentage", low=0.0, high=100.0),
         default=0.5,
         metavar="PERCENT",
         help="poses dropped on the way with no outage to explain them, before it "
@@ -762,7 +790,7 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     )
     p.add_argument(
         "--sample-every",
-        type=float,
+        type=TIMEOUT,
         default=2.0,
         help="seconds between /proc samples of the daemon (default 2)",
     )
@@ -804,10 +832,15 @@ def run_from_args(args: argparse.Namespace) -> int:
         return 2
     report: sc.Report | None = None
     try:
-        report = soak.run()
+        with stop_on_signals():  # SIGTERM / SIGHUP stop every part, as Ctrl-C does
+            report = soak.run()
     except RuntimeError as err:  # a part that would not start: the soak fails
         print(f"soak: FAIL: {err}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt as err:
+        why = f"by {err}" if isinstance(err, Stopped) else "by Ctrl-C"
+        print(f"soak: stopped {why}; every part stopped, nothing judged", file=sys.stderr)
+        return 130
     finally:
         if not args.workdir and not args.keep:
             if report is not None and report.passed:
