@@ -32,6 +32,12 @@ log = logging.getLogger("gloved.supervisor")
 
 #: a reader whose frame loop has not turned for this long is stuck (see _readers_alive)
 READER_HUNG_S = 5.0
+#: glove ids kept per port: the one there now and the one before it (a glove swapped for
+#: another keeps its LOST status visible); older ones are closed, releasing their publishers,
+#: queryables, matching listeners, liveliness token and status thread, so a port whose
+#: identity keeps changing (a device that is no glove, noise that passed a handshake) costs
+#: a bounded amount whatever it sends
+IDS_PER_PORT = 2
 
 try:
     from importlib.metadata import version as _version
@@ -77,6 +83,10 @@ class Supervisor:
         self._channels_lock = threading.Lock()
         #: (port url, glove type) -> the glove id last identified there
         self._port_ids: dict[tuple[str, str], str] = {}
+        #: port url -> the glove ids identified there, oldest first (at most IDS_PER_PORT)
+        self._port_history: dict[str, list[str]] = {}
+        #: glove ids closed because their port changed identity too often
+        self.ids_released = 0
         self.started = time.monotonic()
         self.name = wire.sanitize_chunk(cfg.daemon_name)
         self._queryable: Any = None
@@ -129,7 +139,35 @@ class Supervisor:
                 self.channels[gid] = ch
                 log.info("glove %s on %s", gid, port)
             ch.owner = port.url
-            return ch
+            stale = self._remember(port.url, gid)
+        for old in stale:  # outside the lock: undeclaring waits for Zenoh's callbacks
+            try:
+                old.close()
+            except zenoh.ZError as err:
+                log.debug("undeclare %s: %s", old.glove, err)
+        return ch
+
+    def _remember(self, url: str, gid: str) -> list[GloveChannel]:
+        """Record ``gid`` as the newest id on port ``url``; the channels to close (under
+        ``_channels_lock``): ids beyond :data:`IDS_PER_PORT` that no reader holds."""
+        history = self._port_history.setdefault(url, [])
+        if gid in history:
+            history.remove(gid)
+        history.append(gid)
+        stale: list[GloveChannel] = []
+        for old in history[:-IDS_PER_PORT]:
+            ch = self.channels.get(old)
+            if ch is not None and (ch.connected or ch.owner not in (None, url)):
+                continue  # another port has that glove now
+            history.remove(old)
+            if ch is not None:
+                del self.channels[old]
+                stale.append(ch)
+                self.ids_released += 1
+                log.warning(
+                    "%s changed identity again (now %s): forgetting glove %s", url, gid, old
+                )
+        return stale
 
     def _start_worker(self, port: PortSpec) -> None:
         worker = PortWorker(
