@@ -47,6 +47,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()
+        print("glovectl: name a command (see the list above)", file=sys.stderr)
         return 2
     try:
         return int(args.func(args) or 0)
