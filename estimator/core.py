@@ -158,14 +158,18 @@ def compose_cubics(outer: FloatArray, inner: FloatArray) -> FloatArray:
     shape = np.broadcast_shapes(outer.shape[:-1], inner.shape[:-1])
     o = np.broadcast_to(outer, (*shape, 4)).reshape(-1, 4)
     q = np.broadcast_to(inner, (*shape, 4)).reshape(-1, 4)
-    from numpy.polynomial import Polynomial  # model building only, not the frame path
-
+    # Horner in polynomials, ((E q + F) q + G) q + H, with np.convolve as the product: no
+    # numpy.polynomial (0.8 MB in every process that builds an estimator)
     out = np.zeros((o.shape[0], 10))
     for row in range(o.shape[0]):
-        poly = Polynomial(o[row, ::-1])(Polynomial(q[row, ::-1]))
-        c = np.zeros(10)
-        c[: len(poly.coef)] = poly.coef
-        out[row] = c[::-1]
+        E, F, G, H = o[row]
+        acc = np.convolve([E], q[row])
+        acc[-1] += F
+        acc = np.convolve(acc, q[row])
+        acc[-1] += G
+        acc = np.convolve(acc, q[row])
+        acc[-1] += H
+        out[row, 10 - len(acc) :] = acc
     return out.reshape(*shape, 10)
 
 
