@@ -18,7 +18,6 @@ from gloved.estimator.calibration import RITUAL_POSES, CalibrationError, calibra
 from gloved.estimator.estimator import Estimator
 from gloved.estimator.handsize import UserCalibration
 from gloved.estimator.model import Model, default_model_path
-from gloved.estimator.skeleton import hand_skeleton
 
 #: (pose name, prompt) of each pose of the calibration ritual, in order (the estimator's poses)
 RITUAL_STEPS: tuple[tuple[str, str], ...] = tuple((p.name, p.prompt) for p in RITUAL_POSES)
@@ -153,6 +152,11 @@ def skeleton(
     """The OpenXR hand skeleton of one pose (the estimator's ``hand_skeleton``): 15 angles
     (degrees), the pattern ratios by name, the hand size (cm; None: the default) and the side
     (``left``; anything else is drawn as a right hand), as the wire's flat lists: positions
-    (26 x 3, m), orientations (26 x 4, quaternions x, y, z, w) and radii (26, m)."""
+    (26 x 3, m), orientations (26 x 4, quaternions x, y, z, w) and radii (26, m).
+
+    The skeleton's module is imported on the first call (someone subscribed to a skeleton):
+    a daemon nobody asks for skeletons never holds its 1 MB."""
+    from gloved.estimator.skeleton import hand_skeleton
+
     s = hand_skeleton(angles_deg, ratios, h_size_cm, hand)
     return s.positions.ravel().tolist(), s.orientations.ravel().tolist(), s.radii.tolist()
