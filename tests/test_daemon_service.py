@@ -30,11 +30,13 @@ def test_unit_is_notify_with_watchdog_and_unprivileged() -> None:
     ):
         assert re.search(rf"^{re.escape(line)}", text, flags=re.M), line
     assert re.search(r"^WatchdogSec=\d+", text, flags=re.M)
+    assert re.search(r"^MemoryMax=\d+[KMG]$", text, flags=re.M)
+    assert re.search(r"^TasksMax=\d+$", text, flags=re.M)
     assert "SupplementaryGroups=gloved" in text
 
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="no systemd-analyze")
-def test_systemd_analyze_security_rates_at_most_2() -> None:
+def test_systemd_analyze_security_rates_at_most_1_5() -> None:
     proc = subprocess.run(
         ["systemd-analyze", "security", "--offline=true", str(UNIT)],
         capture_output=True,
@@ -44,7 +46,7 @@ def test_systemd_analyze_security_rates_at_most_2() -> None:
     m = re.search(r"Overall exposure level for gloved.service: ([0-9.]+)", proc.stdout)
     if m is None:
         pytest.skip(f"systemd-analyze could not rate the unit: {proc.stderr[-300:]}")
-    assert float(m.group(1)) <= 2.0
+    assert float(m.group(1)) <= 1.5  # the README's figure
 
 
 @pytest.mark.parametrize("script", ["install.sh", "uninstall.sh"])
