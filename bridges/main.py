@@ -98,6 +98,12 @@ def zenoh_config(cfg: bridge_config.BridgeConfig, connect: list[str]) -> Any:
         d["zenoh"]["listen"] = []
         d.explicit.add(("zenoh", "listen"))
     conf = daemon_config.zenoh_config(d, for_client=True)
+    # as the daemon's own session: 16 tx batches per priority, so a tx thread off-CPU for a
+    # few ms on a busy PC does not drop the (express) ROS messages
+    for prio in ("real_time", "interactive_high", "data_high", "data"):
+        conf.insert_json5(
+            f"transport/link/tx/queue/size/{prio}", str(daemon_config.TX_QUEUE_BATCHES)
+        )
     if cfg.ros2.enabled and cfg.ros2.connect:
         eps = json.loads(conf.get_json("connect/endpoints") or "[]")
         conf.insert_json5("connect/endpoints", json.dumps([*eps, *cfg.ros2.connect]))
