@@ -34,7 +34,13 @@ JOINTS_IN_SPEC = re.search(r"fixed order: `([a-z_, ]+)`", CONTRACT)
 SECTIONS = {
     "Pose": ("pose_v1", "pose_v1_calibrating"),
     "Latency": ("latency_v1",),
-    "Status": ("status_v1_calibrating",),
+    "Status": (
+        "status_v1_calibrating",
+        "status_v1_detected",
+        "status_v1_identified",
+        "status_v1_streaming",
+        "status_v1_lost",
+    ),
     "Raw": ("raw_v1",),
     "Skeleton": ("skeleton_v1",),
     "Calibration": ("calibration_v1",),
@@ -238,6 +244,16 @@ def test_the_ritual_steps_are_the_documented_ones() -> None:
     assert set(re.findall(r"`([a-z_]+)`", documented.group(1))) == {
         step for step, _, _ in STEPS
     } | {"done", "failed"}
+
+
+def test_every_glove_state_has_a_golden_status() -> None:
+    """One status vector per state of the state machine, named on the page's Status section."""
+    states = {_expected(name)["state"] for name in SECTIONS["Status"]}
+    assert states == set(wire.STATES)
+    for name in SECTIONS["Status"]:
+        assert f"`{name}`" in _section("Status"), name
+        if _expected(name)["state"] != "CALIBRATING":
+            assert _expected(name)["ritual"] is None, name
 
 
 def test_states_are_one_vocabulary() -> None:

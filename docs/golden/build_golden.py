@@ -70,6 +70,51 @@ STATUS = wire.status(
     warnings=[],
     error=None,
 )
+
+
+def state_status(state: wire.GloveState, message: str, t_s: int, **fields: Any) -> dict[str, Any]:
+    """The status of the example glove in ``state``, as the daemon publishes it there (no
+    ritual: one runs only in CALIBRATING)."""
+    args: dict[str, Any] = {
+        "user": "alice", "cal": "default", "h_size_cm": None, "profile": None,
+        "patterns": PATTERNS, "warnings": [], "error": None,
+    }  # fmt: skip
+    args.update(fields)
+    return wire.status(
+        glove=GLOVE, t_ns=1_781_000_000_000_000_000 + t_s * 1_000_000_000, state=state,
+        message=message, info=INFO, ritual=None, **args,
+    )  # fmt: skip
+
+
+PROFILE = "/var/lib/gloved/profiles/alice/dg5-vhand-vh0042-left.json"
+#: one status vector for every other state of the glove state machine (docs/wire-contract.md)
+STATE_VECTORS = {
+    "status_v1_detected": state_status(
+        wire.GloveState.DETECTED, "found a dg5-vhand glove on /dev/ttyACM0", 0, patterns=[]
+    ),
+    "status_v1_identified": state_status(
+        wire.GloveState.IDENTIFIED, "identified DG5 VHand 3.0 VH0042 (left hand)", 1
+    ),
+    "status_v1_streaming": state_status(
+        wire.GloveState.STREAMING,
+        "streaming with alice's calibration",
+        3,
+        cal="user",
+        h_size_cm=18.5,
+        profile=PROFILE,
+        warnings=["latency p99 1.30 ms above the bound of 1.00 ms"],
+    ),
+    "status_v1_lost": state_status(
+        wire.GloveState.LOST,
+        "glove lost; reconnecting",
+        9,
+        cal="user",
+        h_size_cm=18.5,
+        profile=PROFILE,
+        error="no frame for 1.0 s (stall timeout)",
+    ),
+}
+
 LATENCY = wire.latency(
     GLOVE,
     1_781_000_001_000_000_000,
@@ -162,6 +207,7 @@ VECTORS: dict[str, dict[str, Any]] = {
     "skeleton_v1": skeleton_vector(),
     "latency_v1": LATENCY,
     "status_v1_calibrating": STATUS,
+    **STATE_VECTORS,
     "calibration_v1": wire.calibration(
         glove=GLOVE,
         user="alice",
