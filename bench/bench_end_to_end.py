@@ -16,11 +16,13 @@ CLOCK_MONOTONIC is system-wide, so the two are comparable. Also measured: CPU of
 process (all its threads, Zenoh's included) as % of one core, and its resident memory.
 
     python bench/bench_end_to_end.py [--seconds 10] [--fast-seconds 5] [--repeats 2]
+                                     [--only LABEL ...]
 
 Every setting runs ``--repeats`` times, the settings alternated so that all see the same
 drift of the machine's speed, and each figure pools its runs: gloved and the reference reader,
 quiet and loaded, at 100 Hz (link-paced) and 1 kHz (unpaced); gloved with
-``[zenoh] lowlatency = true`` (daemon and subscriber); and, loaded, with the subscriber's
+``[zenoh] lowlatency = true`` (daemon and subscriber); gloved listening on a Unix socket
+(``unixsock-stream/<path>``) with the subscriber connected to it; and, loaded, with the subscriber's
 threads real-time, which shows what the daemon holds when the subscriber is not the one
 waiting for a CPU. gloved runs as its systemd unit starts it, ``SCHED_FIFO`` (it raises
 itself when run as root; the fake, standing for the glove's hardware, runs above it).
@@ -168,7 +170,7 @@ def measure(
     rate: float,
     seconds: float,
     tmp: pathlib.Path,
-    lowlatency: bool = False,
+    transport: str = "tcp",
     *,
     server: str = "gloved",
     baud: int | None = None,
@@ -176,6 +178,7 @@ def measure(
     rt_subscriber: bool = False,
 ) -> dict[str, Any]:
     """One run: a fake at ``rate`` (``baud``: its link, None the protocol's, 0 unpaced),
+    the subscriber's link to the server ``transport`` ("tcp", "lowlatency" or "unix"),
     ``server`` ("gloved" or "reference") on it, this process subscribing (``rt_subscriber``:
     with every thread SCHED_FIFO, as a VR runtime's would be); ``load`` busy processes
     meanwhile."""
@@ -183,7 +186,7 @@ def measure(
         if rt_subscriber:
             _all_threads(os.SCHED_FIFO, 10)
         try:
-            return _measure(rate, seconds, tmp, lowlatency, server, baud)
+            return _measure(rate, seconds, tmp, transport, server, baud)
         finally:
             if rt_subscriber:
                 _all_threads(os.SCHED_OTHER, 0)
@@ -197,7 +200,7 @@ def _all_threads(policy: int, priority: int) -> None:
 
 
 def _measure(
-    rate: float, seconds: float, tmp: pathlib.Path, lowlatency: bool, server: str, baud: int | None
+    rate: float, seconds: float, tmp: pathlib.Path, transport: str, server: str, baud: int | None
 ) -> dict[str, Any]:
     import zenoh
 
@@ -207,7 +210,13 @@ def _measure(
 
     log_path = tmp / f"fake-{rate:g}.log"
     config = tmp / "gloved.toml"
-    config.write_text(f"[zenoh]\nlowlatency = {str(lowlatency).lower()}\n")
+    lowlatency = transport == "lowlatency"
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    if transport == "unix":
+        ep = f"unixsock-stream/{tmp / f'zenoh-{free_port()}.sock'}"
+    config.write_text(
+        f"[zenoh]\nlowlatency = {str(lowlatency).lower()}\nlisten = {json.dumps([ep])}\n"
+    )
     fake = subprocess.Popen(
         [
             sys.executable,
@@ -223,7 +232,6 @@ def _measure(
     )
     assert fake.stdout is not None
     path = fake.stdout.readline().strip()
-    ep = f"tcp/127.0.0.1:{free_port()}"
     if server == "reference":
         daemon = subprocess.Popen(
             [sys.executable, __file__, "--reference", path, ep], cwd=ROOT, text=True
@@ -238,8 +246,6 @@ def _measure(
                 str(config),
                 "--port",
                 f"vhand:{path}",
-                "--listen",
-                ep,
                 "--no-calibrate",
                 "--profile-dir",
                 str(tmp / "profiles"),
@@ -425,6 +431,13 @@ def main() -> int:
         action="store_true",
         help="only the pose message figure (no processes, a few seconds)",
     )
+    ap.add_argument(
+        "--only",
+        nargs="+",
+        metavar="LABEL",
+        help='only these settings, e.g. --only "100 Hz" "100 Hz unix" (the summary rows '
+        "that need a missing setting are left out)",
+    )
     args = ap.parse_args()
     if args.pose_only:
         us, size = pose_message_us()
@@ -432,23 +445,25 @@ def main() -> int:
         return 0
     import tempfile
 
-    # (label, rate, seconds, server, lowlatency, baud, load): interleaved, repeated
+    # (label, rate, seconds, server, transport, baud, load): interleaved, repeated
     settings = [
-        ("100 Hz", 100.0, args.seconds, "gloved", False, None, 0),
-        ("100 Hz reference", 100.0, args.seconds, "reference", False, None, 0),
-        ("100 Hz lowlatency", 100.0, args.seconds, "gloved", True, None, 0),
-        ("100 Hz loaded", 100.0, args.seconds, "gloved", False, None, args.load),
-        ("100 Hz reference loaded", 100.0, args.seconds, "reference", False, None, args.load),
-        ("1 kHz", 1000.0, args.fast_seconds, "gloved", False, 0, 0),
-        ("1 kHz reference", 1000.0, args.fast_seconds, "reference", False, 0, 0),
-        ("1 kHz loaded", 1000.0, args.fast_seconds, "gloved", False, 0, args.load),
-        ("1 kHz reference loaded", 1000.0, args.fast_seconds, "reference", False, 0, args.load),
+        ("100 Hz", 100.0, args.seconds, "gloved", "tcp", None, 0),
+        ("100 Hz reference", 100.0, args.seconds, "reference", "tcp", None, 0),
+        ("100 Hz lowlatency", 100.0, args.seconds, "gloved", "lowlatency", None, 0),
+        ("100 Hz unix", 100.0, args.seconds, "gloved", "unix", None, 0),
+        ("1 kHz unix", 1000.0, args.fast_seconds, "gloved", "unix", 0, 0),
+        ("100 Hz loaded", 100.0, args.seconds, "gloved", "tcp", None, args.load),
+        ("100 Hz reference loaded", 100.0, args.seconds, "reference", "tcp", None, args.load),
+        ("1 kHz", 1000.0, args.fast_seconds, "gloved", "tcp", 0, 0),
+        ("1 kHz reference", 1000.0, args.fast_seconds, "reference", "tcp", 0, 0),
+        ("1 kHz loaded", 1000.0, args.fast_seconds, "gloved", "tcp", 0, args.load),
+        ("1 kHz reference loaded", 1000.0, args.fast_seconds, "reference", "tcp", 0, args.load),
         (
             "100 Hz loaded, real-time subscriber",
             100.0,
             args.seconds,
             "gloved",
-            False,
+            "tcp",
             None,
             args.load,
         ),
@@ -457,21 +472,26 @@ def main() -> int:
             1000.0,
             args.fast_seconds,
             "gloved",
-            False,
+            "tcp",
             0,
             args.load,
         ),
     ]
+    if args.only:
+        unknown = set(args.only) - {s[0] for s in settings}
+        if unknown:
+            ap.error(f"no setting {sorted(unknown)}; settings: {[s[0] for s in settings]}")
+        settings = [s for s in settings if s[0] in args.only]
     runs: dict[str, list[dict[str, Any]]] = {s[0]: [] for s in settings}
     with tempfile.TemporaryDirectory() as d:
         for _ in range(args.repeats):
-            for label, rate, secs, server, low, baud, load in settings:
+            for label, rate, secs, server, transport, baud, load in settings:
                 runs[label].append(
                     measure(
                         rate,
                         secs,
                         pathlib.Path(d),
-                        low,
+                        transport,
                         server=server,
                         baud=baud,
                         load=load,
@@ -513,10 +533,12 @@ def main() -> int:
             f"({split}) | {cpu_target} |"
         )
     for label in ("100 Hz", "100 Hz loaded", "1 kHz", "1 kHz loaded"):
-        g = res[label]
-        ref = res[
+        ref_label = (
             label.replace(" loaded", "") + " reference" + (" loaded" if "loaded" in label else "")
-        ]
+        )
+        if label not in res or ref_label not in res:
+            continue
+        g, ref = res[label], res[ref_label]
         print(
             f"| gloved / reference reader, {label}: p50, p99, CPU (load {g['load']:.1f} / "
             f"{ref['load']:.1f}) | {g['p50_ms'] / ref['p50_ms']:.2f}×, "
@@ -524,16 +546,18 @@ def main() -> int:
             "≤ 1.1×, -, ≤ 1.5× |"
         )
     for label in ("100 Hz", "100 Hz loaded"):
+        if label not in res:
+            continue
         print(
             f"| estimate_plain in the daemon, {label}: median of the 1 s windows' p50 "
             f"(load {res[label]['load']:.1f}) | {res[label]['estimate_p50_us']:.0f} µs | "
             "≤ 50 µs |"
         )
-    rss = max(r["rss_mb"] for label, r in res.items() if "reference" not in label)
-    ref_rss = max(r["rss_mb"] for label, r in res.items() if "reference" in label)
+    rss = max((r["rss_mb"] for label, r in res.items() if "reference" not in label), default=0)
+    ref_rss = max((r["rss_mb"] for label, r in res.items() if "reference" in label), default=0)
     print(
         f"| gloved resident memory, one glove (reference reader: {ref_rss:.0f} MB) | "
-        f"{rss:.0f} MB | ≤ 50 MB |"
+        f"{rss:.1f} MB | ≤ 50 MB |"
     )
     us, size = pose_message_us()
     print(f"| pose message: wire.pose + pack, per frame ({size} bytes) | {us:.2f} µs | - |")
