@@ -351,19 +351,23 @@ class PortWorker(threading.Thread):
         (returns why). The ritual, a reload, requests and the latency window are calls."""
         monitor = self._new_window()
         send = self._sender(ch)
-        to_model = self._to_model
+        # hand.UnitConverter; None when the glove's units are the model's whatever its scale
+        to_model = self._to_model if self._to_model.counts else None
         ritual = self._ritual
-        monotonic_ns = time.monotonic_ns  # the loop reads locals
+        # the loop reads locals: a reader at glove rate wakes with its caches cold, where every
+        # attribute lookup and call costs several times its warm price
+        monotonic_ns, read = time.monotonic_ns, glove.read
+        stop_set, quit_set = self.stop_event.is_set, self._quit.is_set
         self.beat_ns = monotonic_ns()
-        while not self._stopping():
+        while not (stop_set() or quit_set()):  # self._stopping()
             try:
-                frame = glove.read(READ_TIMEOUT_S)
+                frame = read(READ_TIMEOUT_S)
             except GloveError as err:
                 return lost_reason(err)
             now = self.beat_ns = monotonic_ns()
             fed = None  # (t_read_ns, values in the model's units) of a frame estimated now
             if frame is not None:
-                raw_m = to_model(frame.raw, glove.full_scale)  # hand.UnitConverter
+                raw_m = frame.raw if to_model is None else to_model(frame.raw, glove.full_scale)
                 try:
                     e = est.estimate_plain(raw_m)  # NaN/inf, out of range: InputError
                 except ValueError as err:
