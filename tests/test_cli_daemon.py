@@ -27,6 +27,7 @@ from gloved.daemon import wire
 from gloved.drivers.fake import FakeGlove
 from gloved.drivers.motion import load_motion_csv
 from gloved.drivers.vhand import VHandFake
+from gloved.testing import spawn
 
 pytestmark = pytest.mark.slow
 
@@ -141,7 +142,7 @@ def test_glovectl_against_a_running_daemon(tmp_path: pathlib.Path) -> None:
 
     # replay: the recording played through a fake glove, read back by a daemon
     ep2 = f"tcp/127.0.0.1:{free_port()}"
-    replay = subprocess.Popen(
+    replay = spawn(
         [sys.executable, "-m", "gloved.cli", "replay", str(rec), "--seconds", "20"],
         stdout=subprocess.PIPE,
         text=True,

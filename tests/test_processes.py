@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import os
 import pathlib
+import shutil
 import signal
 import subprocess
 import sys
@@ -104,8 +105,13 @@ def assert_gone(pids: set[int], timeout_s: float = GONE_S) -> None:
     pytest.fail(f"still running {timeout_s} s after their parent ended: {names}")
 
 
-def end_parent(proc: subprocess.Popen[bytes], sig: int) -> None:
-    proc.send_signal(sig)
+def end_parent(proc: subprocess.Popen[bytes], sig: int, *, group: bool = False) -> None:
+    """``sig`` to the parent, or to its whole process group as a terminal sends Ctrl-C or a
+    hangup (``group``; the parent must lead its own group)."""
+    if group:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     try:
         proc.wait(GONE_S)
     except subprocess.TimeoutExpired:
@@ -114,7 +120,9 @@ def end_parent(proc: subprocess.Popen[bytes], sig: int) -> None:
         pytest.fail(f"the parent did not end on {signal.Signals(sig).name}")
 
 
-def start(argv: list[str], env: dict[str, str] | None = None) -> subprocess.Popen[bytes]:
+def start(
+    argv: list[str], env: dict[str, str] | None = None, *, own_group: bool = False
+) -> subprocess.Popen[bytes]:
     return subprocess.Popen(
         argv,
         cwd=ROOT,
@@ -122,6 +130,7 @@ def start(argv: list[str], env: dict[str, str] | None = None) -> subprocess.Pope
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         env={**os.environ, **(env or {})},
+        start_new_session=own_group,
     )
 
 
@@ -137,6 +146,28 @@ def test_demo_leaves_nothing_running(sig: int) -> None:
         if demo.poll() is None:
             demo.kill()
             demo.wait()
+
+
+@pytest.mark.skipif(
+    shutil.which("make") is None or not (ROOT / ".venv" / "bin" / "python").exists(),
+    reason="needs make and the checkout's .venv (make demo runs .venv/bin/python)",
+)
+@pytest.mark.parametrize("sig", SIGNALS, ids=lambda s: signal.Signals(s).name)
+def test_make_demo_leaves_nothing_running(sig: int) -> None:
+    """``make demo`` as a user runs it (its venv step skipped: -o), then ended: SIGTERM and
+    SIGKILL to make alone (``kill``), SIGINT and SIGHUP to its process group, as the terminal
+    sends Ctrl-C and a hangup (make itself waits for its child then)."""
+    make = start(
+        ["make", "-s", "-o", ".venv/.installed", "demo"], {"DEMO_SECONDS": "300"}, own_group=True
+    )
+    try:
+        pids = wait_descendants(make, ["deploy/demo.py", "gloved.daemon.main"], 120)
+        end_parent(make, sig, group=sig in (signal.SIGINT, signal.SIGHUP))
+        assert_gone(pids)
+    finally:
+        if make.poll() is None:
+            make.kill()
+            make.wait()
 
 
 def test_demo_ends_with_whatever_started_it() -> None:
