@@ -232,3 +232,20 @@ def test_a_reconnecting_reader_gets_its_estimator_back(tmp_path: pathlib.Path) -
     assert mine is not default and mine.hand_size_cm == pytest.approx(cal["h_size_cm"])
     assert cache.get(model, json.loads(json.dumps(cal))) is mine  # same values
     assert cache.get(Model.load(make_test_model(tmp_path)), cal) is not mine
+
+
+def test_zenoh_shared_memory_is_off_unless_a_zenoh_config_file_turns_it_on(
+    tmp_path: pathlib.Path,
+) -> None:
+    """A daemon maps no peer's 16 MB shared-memory pool (docs/daemon.md, Memory); a user's
+    ``[zenoh] config_file`` still decides for itself."""
+    from gloved.daemon import config
+
+    conf = config.zenoh_config(config.defaults())
+    assert json.loads(conf.get_json("transport/shared_memory/enabled")) is False
+    own = tmp_path / "zenoh.json5"
+    own.write_text("{transport: {shared_memory: {enabled: true}}}")
+    cfg = config.defaults()
+    cfg.values["zenoh"]["config_file"] = str(own)
+    conf = config.zenoh_config(cfg)
+    assert json.loads(conf.get_json("transport/shared_memory/enabled")) is True
