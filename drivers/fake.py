@@ -68,9 +68,15 @@ Two parts:
    published exactly once, in order" (frames written in the instant a reader opens the port can
    be flushed by the reader's open: count from the first one it saw).
 
-Fault semantics: ``garbage n`` writes n garbage bytes between two frames; ``truncated`` and
-``bad_checksum`` write one corrupted copy of the next frame just before it (not counted as a
-frame; several injected back to back go before successive frames, one each);
+Fault semantics: ``garbage n`` writes n garbage bytes between two frames; the corruptions
+(:data:`CORRUPT_KINDS`) write one corrupted copy of the next frame just before it (not counted
+as a frame; several injected back to back go before successive frames, one each):
+``truncated`` cut short, ``bad_checksum`` a wrong checksum, ``byte_loss`` 1-3 bytes lost at
+random places (a line keeps its ``\n``), ``digit_sub`` / ``letter_sub`` one ASCII digit /
+capital letter replaced by another (a text line's value or key changes; a binary frame gets a
+byte changed instead), ``impostor`` bytes that pass the protocol's checks as a frame but are
+not this glove's (each protocol's :meth:`FakeProtocol.impostor` says what: another glove's
+packet, noise that verifies);
 ``stall s`` sends nothing for s seconds (still answers commands), then resumes pacing from
 now (no backlog burst); ``unplug`` closes the pty (a reader sees EOF / EIO); ``replug`` (also
 after unplug) opens a new pty, resets the protocol to power-on state, bumps ``epoch``, calls
@@ -105,14 +111,20 @@ FAULT_KINDS = (
     "garbage",
     "truncated",
     "bad_checksum",
+    "byte_loss",
+    "digit_sub",
+    "letter_sub",
+    "impostor",
     "stall",
     "unplug",
     "replug",
     "mute",
     "unmute",
 )
-#: kinds that corrupt the next frame
-CORRUPT_KINDS = ("truncated", "bad_checksum")
+#: kinds that write a corrupted copy of the next frame just before it
+CORRUPT_KINDS = ("truncated", "bad_checksum", "byte_loss", "digit_sub", "letter_sub", "impostor")
+_DIGITS = b"0123456789"
+_LETTERS = b"ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 
 _SPIN_S = 0.0002
 #: one entry of a write: (frame counter or -1, encoded values, bytes, kind)
@@ -164,9 +176,23 @@ class FakeProtocol:
         return []
 
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
+        """A corrupted copy of ``frame`` (see the module docstring for the kinds)."""
         if kind == "truncated":
             return frame[: rng.randint(1, max(1, len(frame) - 1))]
+        if kind == "byte_loss":
+            return lose_bytes(frame, rng, keep_end=self.line_based)
+        if kind == "digit_sub":
+            return substitute(frame, rng, _DIGITS)
+        if kind == "letter_sub":
+            return substitute(frame, rng, _LETTERS)
+        if kind == "impostor":
+            return self.impostor(frame, rng)
         raise ValueError(f"{self.protocol}: cannot make a {kind!r} frame")
+
+    def impostor(self, frame: bytes, rng: random.Random) -> bytes:
+        """Bytes that pass the protocol's own checks as a frame but are not this glove's: another
+        glove's packet, or noise that happens to verify (each protocol says which)."""
+        raise ValueError(f"{self.protocol}: no impostor frame defined")
 
     def garbage(self, n: int, rng: random.Random) -> bytes:
         alphabet = self.garbage_alphabet
@@ -174,6 +200,33 @@ class FakeProtocol:
         if self.line_based:
             out = out.replace(b"\n", b"") + b"\n"
         return out
+
+
+def lose_bytes(frame: bytes, rng: random.Random, *, keep_end: bool = False) -> bytes:
+    """``frame`` with 1-3 bytes lost at random places (a UART overrun); ``keep_end`` keeps the
+    last byte (a line's ``\n``: a line with a byte lost, not a line glued to the next)."""
+    body, end = (frame[:-1], frame[-1:]) if keep_end else (frame, b"")
+    if len(body) < 2:
+        return body + end
+    out = bytearray(body)
+    for _ in range(min(rng.randint(1, 3), len(out) - 1)):
+        del out[rng.randrange(len(out))]
+    return bytes(out) + end
+
+
+def substitute(frame: bytes, rng: random.Random, alphabet: bytes) -> bytes:
+    """``frame`` with one byte from ``alphabet`` replaced by another from it (a digit or letter
+    of a text line changed, ``5`` -> ``8``, ``B`` -> ``C``); a frame without such a byte (binary
+    protocols) gets one of its inner bytes replaced by a different value (a bit error)."""
+    spots = [k for k, c in enumerate(frame) if c in alphabet]
+    out = bytearray(frame)
+    if spots:
+        k = rng.choice(spots)
+        out[k] = rng.choice([c for c in alphabet if c != frame[k]])
+    elif len(frame) > 2:
+        k = rng.randrange(1, len(frame) - 1)
+        out[k] = (frame[k] + rng.randrange(1, 256)) & 0xFF
+    return bytes(out)
 
 
 @dataclasses.dataclass(frozen=True, slots=True)
@@ -356,6 +409,12 @@ class FakeGlove:
     def bad_checksum(self) -> None:
         self._call("bad_checksum")
 
+    def corrupt_next(self, kind: str) -> None:
+        """A corrupted copy (any of :data:`CORRUPT_KINDS`) just before the next frame."""
+        if kind not in CORRUPT_KINDS:
+            raise ValueError(f"unknown corruption {kind!r}; known: {', '.join(CORRUPT_KINDS)}")
+        self._call(kind)
+
     def stall(self, seconds: float) -> None:
         self._call("stall", float(seconds))
 
@@ -387,7 +446,9 @@ class FakeGlove:
         try:
             if name == "garbage":
                 self.garbage(int(args[0]) if args else 64)
-            elif name in ("truncated", "bad_checksum", "unplug", "mute", "unmute"):
+            elif name in CORRUPT_KINDS:
+                self.corrupt_next(name)
+            elif name in ("unplug", "mute", "unmute"):
                 getattr(self, name)()
             elif name == "stall":
                 self.stall(float(args[0]) if args else 3.0)

@@ -268,6 +268,7 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         self._last: UltraVariant | None = None
         self._streak = 0
         self._run = 0  # verified packets back to back so far (see UltraPacket.run)
+        self._pinned = False
         self._chain_end = -1  # buffer index right behind the last verified packet
         #: the last Data Glove 16 info packet's fields (decode_dg16_info), if one came
         self.dg16_info: dict[str, Any] | None = None
@@ -296,6 +297,7 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         glove type (the odds of an 8-bit checksum and a trailer byte) is dropped, counted as
         ``skipped_other_glove``, instead of becoming a frame or a new glove."""
         self.locked = pkt.variant
+        self._pinned = True
         if pkt.variant.packing != "dg16":
             if self.hand is None and self.type_byte is None:
                 self.type_byte = pkt.type_byte
@@ -378,7 +380,11 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         self._last = v
         if self.locked is None and self._streak >= self.lock_after:
             self.locked = v
-        if pkt.type_byte & ULTRA_INFO_BIT:
+        if pkt.variant.packing == "dg16" and self._pinned and pkt.run == 1:
+            # a Data Glove 16 packet names no glove type or version to hold it to: one right
+            # behind skipped bytes may be noise that verified, and is dropped
+            kind = "skipped_unconfirmed"
+        elif pkt.type_byte & ULTRA_INFO_BIT:
             kind = "skipped_info"
         elif (
             (self.type_byte is not None and pkt.type_byte != self.type_byte)
@@ -611,19 +617,25 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
     # -- the scanner
     def _emit(self, frame: FiveDTSerialFrame, adjacent: bool) -> None:
         """Queue ``frame`` once it is confirmed: ``confirm`` verified frames back to back (no
-        byte between them) start a run, and the run's frames go out together; a frame that
-        follows skipped bytes starts a new run (the unconfirmed frames held are dropped, counted
-        as ``skipped_unconfirmed``). Random bytes pass an 8-bit checksum once in 256 headers,
-        three times in a row about once in 16 million."""
+        byte between them) start a run, and the run's frames go out together. Skipped bytes
+        end a run (the unconfirmed frames held are dropped), and the frame right behind them
+        is dropped too unless it is the stream's first: bytes that pass the 8-bit sum by chance
+        (1 in 256) sit next to the garbage they came from, so a frame on either side of
+        skipped bytes is never published (the one before, by the check of the byte behind it
+        in :meth:`_check`). Dropped frames count as ``skipped_unconfirmed``. Random bytes pass
+        the sum three times in a row about once in 16 million headers."""
         self.verified += 1
         if not adjacent:
-            if self._held:
-                self.counters["skipped_unconfirmed"] += len(self._held)
+            dropped = self._held + ([frame] if self.verified > 1 else [])
+            if dropped:
+                self.counters["skipped_unconfirmed"] += len(dropped)
                 self.counters["skipped_garbage_bytes"] += sum(
-                    9 if f.tail is None else 10 for f in self._held
+                    9 if f.tail is None else 10 for f in dropped
                 )
             self._held = []
             self._confirmed = False
+            if self.verified > 1:
+                return
         if self._confirmed:
             self.out.append(frame)
             return
@@ -657,7 +669,7 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
                 # the next one: 1 in 256); a quiet line behind it (accept_pending) also ends it
                 if n - i < 10:
                     return (_NEED_MORE, 0, False, 0)
-                if buf[i + 9] == SERIAL_FRAME_HEADER or buf[i + 9] in SERIAL_TAIL_BYTES:
+                if self._framed_at(buf, i + 9):
                     return (_OK, 9, True, 0)
                 return (_NO_MATCH, 0, False, 0)
             if not self.lenient:
@@ -682,11 +694,22 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
         if self.fixed:  # fixed 10-byte frames, and no tail byte here
             return (_NO_MATCH, 0, False, 0)
         vote = 9 if b9 == SERIAL_FRAME_HEADER else 0
-        if cs_ok:
+        if cs_ok and (vote or self._framed_at(buf, i + 9)):
             return (_OK, 9, True, vote)
+        if cs_ok:  # no frame or reply behind it: see the locked case above
+            return (_NO_MATCH, 0, False, 0)
         if self.lenient and vote:
             return (_OK, 9, False, 9)
         return (_BAD_CHECKSUM, 0, False, 0)
+
+    @staticmethod
+    def _framed_at(buf: bytearray, k: int) -> bool:
+        """Does glove output start at ``k`` (right behind a 9-byte frame): a frame header, a
+        tail byte, or a ``G`` reply's ``BR`` (``R`` not yet read counts)?"""
+        b = buf[k]
+        if b == SERIAL_FRAME_HEADER or b in SERIAL_TAIL_BYTES:
+            return True
+        return b == 0x42 and (len(buf) == k + 1 or buf[k + 1] == 0x52)
 
     @staticmethod
     def _valid_inside(buf: bytearray, i: int, end: int) -> int:

@@ -540,6 +540,15 @@ class FiveDTUltraSerialFake(FakeProtocol):
     def on_host_bytes(self, data: bytes) -> list[bytes]:
         return []  # the kit is transmit-only
 
+    def impostor(self, frame: bytes, rng: random.Random) -> bytes:
+        """A lone packet that verifies, of another glove type and firmware version (the Data
+        Glove 16 layout has neither: a lone packet after a junk byte)."""
+        values = [rng.randrange(4096) for _ in range(N_SENSORS)]
+        junk = bytes((rng.choice(self.garbage_alphabet),))
+        return junk + encode_ultra_packet(
+            values, self.type_byte ^ 0x02, self.version ^ 0x5A, self.variant
+        )
+
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
         n = self.variant.length
         frame = frame[-n:] if self.dg16 else frame[:n]  # the data packet alone
@@ -617,6 +626,12 @@ class FiveDTSerialFake(FakeProtocol):
             elif cmd == "D":
                 self.streaming = True
         return replies
+
+    def impostor(self, frame: bytes, rng: random.Random) -> bytes:
+        """A junk byte, then a frame of random values whose checksum verifies: noise that
+        passes the 8-bit sum (1 in 256 of random headers do)."""
+        junk = bytes((rng.choice(bytes(range(0x02, 0x40))),))
+        return junk + encode_serial_frame([rng.randrange(256) for _ in range(7)], self._tail())
 
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
         if kind == "bad_checksum":

@@ -686,6 +686,12 @@ class LucidFake(FakeProtocol):
             self.force_feedback = tuple(int(vals.get(k) or 0) for k in FINGER_KEYS)
         return []
 
+    def impostor(self, frame: bytes, rng: random.Random) -> bytes:
+        """A whole, well-formed line of a 12-bit glove (values 1100-4095): with no checksum the
+        driver cannot tell it from this glove's, but it must not change the full scale."""
+        curls = [rng.randint(1100, 4095) for _ in range(5)]
+        return encode_alpha(curls, (2047, 2047), 0)
+
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
         body = frame.rstrip(b"\n")
         if kind == "truncated":

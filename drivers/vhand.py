@@ -45,7 +45,9 @@ CMD 0x0A (with the LEN of its mode) or 0x0C (LEN >= 19), then ``#`` and the CRC.
 candidate at the head is incomplete, a complete valid frame further on wins (a cut-short frame
 never holds back the whole one after it). Skips are counted: ``skipped_garbage_bytes``,
 ``skipped_bad_header``, ``skipped_bad_trailer``, ``skipped_bad_checksum``, ``skipped_truncated``,
-``skipped_no_fingers``, ``skipped_info`` (GET_ID replies while streaming).
+``skipped_no_fingers``, ``skipped_info`` (GET_ID replies while streaming), ``skipped_other_glove``
+(checked frames carrying another glove id than the GET_ID reply's, or than the first frame's
+when the glove did not answer GET_ID: another glove's bytes, or noise that passed the CRC).
 
 Handshake (like BioKom's, plus retries): if bytes are already waiting, send stop and drain until
 quiet (at most 3 s); send GET_ID (again every second) until a reply, up to ``probe_timeout_s``;
@@ -455,15 +457,29 @@ class VHandGlove(StreamGlove):
         else:
             details.update(reply, id_reply=True)
             serial = f"vhand-{reply['glove_id']:04x}"
+            self._glove_id = reply["glove_id"]
         return VHAND_SPEC.info(serial=serial, hand=self.hand, details=details)
 
     _requeue: dict[str, Any] | None = None
+    #: the glove id frames must carry: the GET_ID reply's, else the first frame's
+    _glove_id: int | None = None
 
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
         if self._requeue is not None:
             fields, self._requeue = self._requeue, None
             return fields
-        return super()._read_frame(deadline_ns)
+        while True:
+            fields = super()._read_frame(deadline_ns)
+            if fields is None:
+                return None
+            gid = fields["extras"]["glove_id"]
+            if self._glove_id is None:
+                self._glove_id = gid
+            if gid == self._glove_id:
+                return fields
+            # a checked frame of another glove (two gloves' bytes mixed, noise that passed the
+            # 8-bit CRC): never this glove's pose
+            self.counters["skipped_other_glove"] += 1
 
     def close(self) -> None:
         if not self.transport.closed:
@@ -594,6 +610,19 @@ class VHandFake(FakeProtocol):
                     )
                 )
         return replies
+
+    def impostor(self, frame: bytes, rng: random.Random) -> bytes:
+        """A checked sampling frame of another glove (another glove id), random fingers."""
+        fingers = [rng.randrange(1001) for _ in range(5)]
+        return encode_sampling(
+            self.mode,
+            self.glove_id ^ 0xA5A5,
+            rng.randrange(2**32),
+            fingers,
+            (32768, 0, 0, 0),
+            (0,) * 9,
+            0x0520,
+        )
 
     def corrupt(self, frame: bytes, kind: str, rng: random.Random) -> bytes:
         if kind == "bad_checksum":

@@ -208,7 +208,10 @@ def test_5dt_serial_bad_checksum_truncated_and_info_counted() -> None:
     got = lexer.decode(stream)
     lexer.accept_pending()
     got += lexer.decode(b"")
-    assert [f.values[0] for f in got] == [10, 11, 12, 13, 14]
+    # the frames right behind skipped bytes (the bad one, the cut one) are dropped: bytes that
+    # pass an 8-bit sum by chance sit next to the garbage they came from
+    assert [f.values[0] for f in got] == [10, 13, 14]
+    assert lexer.counters["skipped_unconfirmed"] == 2
     assert lexer.counters["skipped_bad_checksum"] == 1
     assert lexer.counters["skipped_truncated"] == 1
     assert lexer.counters["skipped_info"] == 1
@@ -220,7 +223,8 @@ def test_5dt_serial_lenient_accepts_structurally_sound_frames_only() -> None:
     frames[1][8] ^= 0x0F  # checksum off, but framed by headers on both sides
     stream = b"".join(bytes(f) for f in frames)
     strict = FiveDTSerialLexer(9, confirm=1)
-    assert [f.values[0] for f in strict.decode(stream)] == [0, 2]
+    # frame 2 sits right behind the skipped bad one: dropped (see the lexer's _emit)
+    assert [f.values[0] for f in strict.decode(stream)] == [0]
     strict.accept_pending()  # the last frame ends the stream: the quiet line confirms it
     assert [f.values[0] for f in strict.decode(b"")] == [3]
     lenient = FiveDTSerialLexer(9, lenient=True, confirm=1)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -25,18 +26,23 @@ from gloved.drivers.motion import Motion
 from gloved.drivers.transport import open_serial
 
 
-def assert_no_frame_lost(frames, fake: FakeGlove) -> None:
+def assert_no_frame_lost(frames, fake: FakeGlove, glove=None) -> None:
     """The frames read are a gap-free run of the valid frames the fake sent on its current pty
-    (since the last replug), values exact."""
+    (since the last replug), values exact. ``glove``: read on while waiting for the fake's log
+    (the fake logs a burst once its write returned, and a full pty holds the write up)."""
     got = [f.raw for f in frames]
     assert got, "no frame read"
-    end = time.monotonic() + 2.0
+    end = time.monotonic() + 5.0
     while True:  # the fake logs a frame just after writing it: let the log catch up
         sent = [s.raw for s in fake.sent_frames() if s.epoch == fake.epoch]  # this pty's
         start = sent.index(got[0]) if got[0] in sent else -1
         if (start >= 0 and len(sent) - start >= len(got)) or time.monotonic() > end:
             break
-        time.sleep(0.01)
+        if glove is not None:
+            with contextlib.suppress(GloveStalled):
+                glove.read(0.01)
+        else:
+            time.sleep(0.01)
     assert got == sent[start : start + len(got)]
     assert [f.seq for f in frames] == list(range(frames[0].seq, frames[0].seq + len(frames)))
 
@@ -54,9 +60,9 @@ def test_ultra_streams_at_2khz_without_loss_each_variant(packing, checksum) -> N
         assert (info.details["packing"], info.details["checksum"]) == (packing, checksum)
         frames = read_frames(glove, 1000)
         assert len(frames) == 1000
-        assert_no_frame_lost(frames, fake)
-        assert frames[0].hand == "left" and len(frames[0].extras["sensors"]) == 16
         assert glove.counters["frames"] == 1000
+        assert_no_frame_lost(frames, fake, glove)
+        assert frames[0].hand == "left" and len(frames[0].extras["sensors"]) == 16
 
 
 def test_ultra_100hz_pinned_variant_and_latency_is_small() -> None:
