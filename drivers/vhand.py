@@ -466,8 +466,8 @@ class VHandGlove(StreamGlove):
 
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
         if self._requeue is not None:
-            fields, self._requeue = self._requeue, None
-            return fields
+            requeued, self._requeue = self._requeue, None
+            return requeued
         while True:
             fields = super()._read_frame(deadline_ns)
             if fields is None:
