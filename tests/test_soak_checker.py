@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -352,3 +353,85 @@ def test_growth_is_the_robust_slope_a_one_off_step_does_not_count_a_staircase_do
     assert sc.theil_sen(hours, 40_000 + stairs) == pytest.approx(256 / 0.05, rel=0.15)
     ramp = 40_000 + 2048.0 * hours
     assert sc.theil_sen(hours, ramp) == pytest.approx(2048.0)
+
+
+# --- the corruption classes: what the checker requires of each ---------------------------------
+def test_a_corrupted_line_on_lucidgloves_may_be_published_once_per_copy():
+    # no checksum: a line with a lost byte or a changed digit cannot be told from the glove's
+    sent = sent_log(device_seq=False, corrupt_of={1000: "digit_sub", 1500: "impostor"})
+    frames = list(range(sent.n))
+    # one pose from each corrupted line, published just before its twin (seq counts it)
+    frames.insert(1500, 1500)
+    frames.insert(1000, 1000)
+    recv = received(
+        sent,
+        frames,
+        raw_override={1000: [1.0, 2.0, 3.0, 4.0, 5.0], 1501: [4000.0, 9.0, 9.0, 9.0, 9.0]},
+    )
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert rep.passed, rep.failures
+    assert rep.gloves[0].corrupt_tolerated == 2 and rep.gloves[0].lost == 0
+
+
+def test_more_poses_than_corrupted_lines_on_lucidgloves_fail_as_unmatched():
+    sent = sent_log(device_seq=False, corrupt_of={1000: "byte_loss"})
+    frames = list(range(sent.n))
+    frames.insert(1000, 1000)
+    frames.insert(1000, 1000)  # two poses for one copy
+    recv = received(sent, frames, raw_override={1000: [1.0] * 5, 1001: [2.0] * 5})
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert "unmatched" in codes(rep)
+    assert rep.gloves[0].corrupt_tolerated == 1
+    # and with no copy at all, a pose of values never sent is a failure
+    sent = sent_log(device_seq=False)
+    recv = received(sent, list(range(sent.n)), raw_override={700: [1.0] * 5})
+    assert "unmatched" in codes(sc.check(soak_run(sent, recv)))
+
+
+def test_an_impostor_published_on_a_checksummed_protocol_fails():
+    sent = sent_log(corrupt_of={1200: "impostor"})
+    frames = list(range(sent.n))
+    frames.insert(1200, 1200)
+    recv = received(sent, frames, raw_override={1200: [7.0] * 5})
+    recv.device_seq[1200] = 99_999  # another glove's frame counter
+    rep = sc.check(soak_run(sent, recv))
+    assert "unmatched" in codes(rep) and rep.gloves[0].corrupt_tolerated == 0
+
+
+def test_frames_beside_garbage_may_be_lost_on_the_8_bit_5dt_protocol_only():
+    base = sent_log(device_seq=False, corrupt_of={1300: "bad_checksum"})
+    near = np.zeros(base.n, bool)
+    near[[1299, 1300]] = True  # the frames on either side of the copy
+    frames = [i for i in range(base.n) if i not in (1299, 1300)]
+    weak = dataclasses.replace(base, protocol="5dt-serial", near_fault=near)
+    rep = sc.check(soak_run(weak, received(weak, frames)), sc.Limits(settle_s=0))
+    assert rep.passed, rep.failures
+    assert rep.gloves[0].lost_excused == 2
+    strong = dataclasses.replace(base, protocol="5dt-ultra-serial", near_fault=near)
+    assert "lost" in codes(sc.check(soak_run(strong, received(strong, frames))))
+    # a frame lost away from any fault is lost on the 8-bit protocol too
+    frames = [i for i in range(base.n) if i != 1700]
+    assert "lost" in codes(sc.check(soak_run(weak, received(weak, frames))))
+
+
+def test_sent_records_of_the_new_corruptions_mark_their_frame_and_its_neighbours():
+    kinds = ["frame", "frame", "byte_loss", "frame", "garbage", "frame", "impostor", "frame"]
+    rec = np.zeros(len(kinds), SENT_DTYPE)
+    rec["kind"] = [SENT_KINDS.index(k) for k in kinds]
+    counter = 0
+    for i, k in enumerate(kinds):
+        rec["counter"][i] = counter if k == "frame" else -1
+        counter += k == "frame"
+    rec["t_ns"] = np.arange(len(kinds)) * MS
+    log = sc.SentLog.from_records("g", "5dt-serial", rec, None)
+    assert log.n == 5 and log.n_corrupt == 2 and log.n_garbage == 1
+    assert [SENT_KINDS[k] if k else "" for k in log.corrupt_of] == [
+        "",
+        "",
+        "byte_loss",
+        "",
+        "impostor",
+    ]
+    assert log.near_fault is not None
+    assert log.near_fault.tolist() == [False, True, True, True, True]
+    assert set(sc.CORRUPTIONS) <= set(sc.FAULT_REQUIREMENTS) <= set(sc.FAULT_KINDS)

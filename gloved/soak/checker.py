@@ -43,6 +43,10 @@ FAULT_EFFECTS: dict[str, str] = {
     "garbage": "none",
     "truncated": "none",
     "bad_checksum": "none",
+    "byte_loss": "none",
+    "digit_sub": "none",
+    "letter_sub": "none",
+    "impostor": "none",
     "stall_short": "none",
     "stall_long": "disconnect",
     "unplug": "disconnect",
@@ -53,6 +57,31 @@ FAULT_EFFECTS: dict[str, str] = {
     "bad_query": "none",
 }
 FAULT_KINDS = tuple(FAULT_EFFECTS)
+
+#: corrupted copies whose content differs from the frame they were made of
+VALUE_CORRUPTIONS = ("byte_loss", "digit_sub", "letter_sub", "impostor")
+#: corruptions: a copy of the next frame written just before it (gloved.drivers.fake)
+CORRUPTIONS = ("truncated", "bad_checksum", *VALUE_CORRUPTIONS)
+#: protocols with no checksum (LucidGloves' text lines): a corrupted copy that still parses as a
+#: line cannot be told from the glove's own, so one pose per such copy is tolerated
+UNCHECKED_PROTOCOLS = ("lucidgloves",)
+#: protocols whose checksum is 8 bits only (5DT Data Glove 5): the driver drops the frame on
+#: either side of skipped bytes (noise that passes the sum sits next to them), so those may be lost
+WEAK_CHECKSUM_PROTOCOLS = ("5dt-serial",)
+
+#: what the checker requires of the glove link's faults (docs/soak.md, "Fault kinds")
+FAULT_REQUIREMENTS: dict[str, str] = {
+    "garbage": "no pose from the garbage; every frame published (5dt-serial: but the frames on "
+    "either side of it)",
+    "truncated": "no pose from the cut copy; the frame after it published",
+    "bad_checksum": "no pose from the copy; the frame after it published",
+    "byte_loss": "checksummed protocols: no pose from the copy; lucidgloves: at most one pose "
+    "per copy, and the full scale unchanged (the poses after it match the frames sent)",
+    "digit_sub": "as byte_loss (a value changed)",
+    "letter_sub": "as byte_loss (a key changed)",
+    "impostor": "checksummed protocols: no pose from another glove's packet or from noise that "
+    "verifies, and no new glove id; lucidgloves: at most one pose per copy, full scale unchanged",
+}
 
 #: failure codes and what they mean (the report prints these)
 FAILURE_CODES: dict[str, str] = {
@@ -96,6 +125,8 @@ class SentLog:
     corrupt_of: np.ndarray
     n_corrupt: int = 0
     n_garbage: int = 0
+    #: (n,) bool, the frames right before or right after garbage or a corrupted copy (None: none)
+    near_fault: np.ndarray | None = None
     #: identity -> frame indices, built once per key kind by :meth:`index`
     _index: dict[bool, dict[bytes, list[int]]] = dataclasses.field(
         default_factory=dict, repr=False, compare=False
@@ -123,7 +154,7 @@ class SentLog:
 
         kind = records["kind"]
         frame_k, garbage_k = SENT_KINDS.index("frame"), SENT_KINDS.index("garbage")
-        corrupt_ks = (SENT_KINDS.index("truncated"), SENT_KINDS.index("bad_checksum"))
+        corrupt_ks = [SENT_KINDS.index(k) for k in CORRUPTIONS]
         is_frame = kind == frame_k
         is_corrupt = np.isin(kind, corrupt_ks)
         frames = records[is_frame]
@@ -133,6 +164,11 @@ class SentLog:
         for pos, k in zip(frame_pos[is_corrupt], kind[is_corrupt], strict=True):
             if pos < corrupt_of.shape[0]:
                 corrupt_of[pos] = k
+        near_fault = np.zeros(frames.shape[0], bool)
+        for pos in frame_pos[is_corrupt | (kind == garbage_k)].tolist():
+            for j in (pos - 1, pos):
+                if 0 <= j < near_fault.shape[0]:
+                    near_fault[j] = True
         counter = frames["counter"].astype(np.int64)
         device_seq = counter % device_seq_modulo if device_seq_modulo else np.full_like(counter, -1)
         return cls(
@@ -144,6 +180,7 @@ class SentLog:
             corrupt_of=corrupt_of,
             n_corrupt=int(is_corrupt.sum()),
             n_garbage=int((kind == garbage_k).sum()),
+            near_fault=near_fault,
         )
 
 
@@ -264,6 +301,8 @@ class GloveFigures:
     transit_loss: int = 0
     lost: int = 0
     lost_excused: int = 0
+    #: poses of a corrupted line tolerated on a protocol without checksum (one per copy)
+    corrupt_tolerated: int = 0
     reconnect_s: list[float] = dataclasses.field(default_factory=list)
 
 
@@ -356,6 +395,29 @@ def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np
         else:
             why[i] = UNMATCHED
     return m, why
+
+
+def tolerated_poses(sent: SentLog, recv: Received, why: np.ndarray, limits: Limits) -> np.ndarray:
+    """(k,) bool: poses that carry a corrupted copy's content on a protocol without checksum
+    (:data:`UNCHECKED_PROTOCOLS`): unmatched or corrupt poses read within ``max_age_s`` after a
+    value-changing copy (:data:`VALUE_CORRUPTIONS`) was written, at most one per copy."""
+    out = np.zeros(recv.n, bool)
+    if sent.protocol not in UNCHECKED_PROTOCOLS:
+        return out
+    from gloved.soak.fake import SENT_KINDS
+
+    kinds = [SENT_KINDS.index(k) for k in VALUE_CORRUPTIONS]
+    copies = np.sort(sent.t_ns[np.isin(sent.corrupt_of, kinds)]).tolist()
+    max_age = int(limits.max_age_s * 1e9)
+    k = 0
+    for i in np.flatnonzero((why == UNMATCHED) | (why == CORRUPT)).tolist():
+        t = int(recv.t_mono_ns[i])
+        while k < len(copies) and copies[k] < t - max_age:
+            k += 1  # too old to explain this pose (or any later one)
+        if k < len(copies) and copies[k] <= t + limits.slack_ns:
+            out[i] = True
+            k += 1
+    return out
 
 
 # --- windows ----------------------------------------------------------------------------------
@@ -464,6 +526,9 @@ def check_glove(
             failures.append(Failure(code, g, int(count), message))
 
     m, why = match(sent, recv, limits)
+    tolerated = tolerated_poses(sent, recv, why, limits)
+    fig.corrupt_tolerated = int(tolerated.sum())
+    why = np.where(tolerated, OK, why).astype(np.uint8)  # neither unmatched nor corrupt
     n_unmatched = int((why == UNMATCHED).sum())
     n_corrupt = int((why == CORRUPT).sum())
     n_dup = int((why == DUPLICATE).sum())
@@ -516,6 +581,8 @@ def check_glove(
     excused, _windows = excused_mask(
         sent, np.sort(sent.t_ns[mm]), run.faults, run.t_stop_ns, limits
     )
+    if sent.protocol in WEAK_CHECKSUM_PROTOCOLS and sent.near_fault is not None:
+        excused = excused | sent.near_fault
     required = ~excused
     req_cum = np.concatenate([[0], np.cumsum(required)])
     # where poses are matched by value alone, a run of identical frames (a held grasp) is
@@ -544,6 +611,10 @@ def check_glove(
     lost_excused = 0
     # received poses per stream up to each index, to count the unmatched ones between two matches
     same_cum = {int(k): np.concatenate([[0], np.cumsum(stream == k)]) for k in np.unique(stream)}
+    tol_cum = {
+        int(k): np.concatenate([[0], np.cumsum((stream == k) & tolerated)])
+        for k in np.unique(stream)
+    }
     for a, b in zip(mi[:-1].tolist(), mi[1:].tolist(), strict=True):
         ma, mb = int(m[a]), int(m[b])
         if mb <= ma:
@@ -556,8 +627,12 @@ def check_glove(
         cum = same_cum[int(stream[a])]
         received_between = int(cum[b] - cum[a + 1])  # unmatched poses, already failures
         gap = published_between - received_between  # published, not received
-        if published_between > n:
-            extra += published_between - n
+        # poses of tolerated corrupted lines were published from no frame
+        from_frames = published_between - int(
+            tol_cum[int(stream[a])][b] - tol_cum[int(stream[a])][a + 1]
+        )
+        if from_frames > n:
+            extra += from_frames - n
         if gap < r:
             missing = r - gap
             if (

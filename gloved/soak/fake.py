@@ -17,7 +17,8 @@ soak needs around it:
   ``epoch`` the pty generation (+1 per replug), ``raw`` the 5 encoded values (NaN when none).
 - **A control channel on stdin/stdout**: one command per line, exactly
   :meth:`FakeGlove.command`'s line protocol (``garbage 64``, ``truncated``, ``bad_checksum``,
-  ``stall 1.5``, ``mute``, ``unmute``, ``status``...) plus ``unplug`` / ``replug`` (which also
+  ``byte_loss``, ``digit_sub``, ``letter_sub``, ``impostor``, ``stall 1.5``, ``mute``,
+  ``unmute``, ``status``...) plus ``unplug`` / ``replug`` (which also
   manage the link) and ``quit``; each command gets one reply line starting ``ok`` or ``error``.
 
 Prints ``ready <pty path>`` once streaming can start. Exits 0 on ``quit``, EOF on stdin, SIGTERM.
@@ -41,7 +42,18 @@ from gloved.drivers.fake import FakeGlove, Sent
 from gloved.drivers.motion import load_motion_csv
 
 #: values of a sent record's ``kind`` field (index into this tuple)
-SENT_KINDS = ("frame", "garbage", "truncated", "bad_checksum", "reply", "other")
+SENT_KINDS = (
+    "frame",
+    "garbage",
+    "truncated",
+    "bad_checksum",
+    "reply",
+    "other",
+    "byte_loss",
+    "digit_sub",
+    "letter_sub",
+    "impostor",
+)
 SENT_DTYPE = np.dtype(
     [("counter", "<i8"), ("kind", "u1"), ("epoch", "<i4"), ("t_ns", "<i8"), ("raw", "<f8", (5,))]
 )

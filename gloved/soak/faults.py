@@ -17,6 +17,12 @@ Kinds (see :data:`gloved.soak.checker.FAULT_EFFECTS` for what each does to the g
                    digit makes of a text link)
 ``truncated``      1-3 truncated copies of the next frames
 ``bad_checksum``   1-3 copies of the next frames with a wrong checksum
+``byte_loss``      1-3 copies of the next frames with 1-3 bytes lost (a UART overrun)
+``digit_sub``      1-3 copies with one ASCII digit changed (a text line's value; binary: a byte)
+``letter_sub``     1-3 copies with one capital letter changed (a text line's key; binary: a byte)
+``impostor``       1-3 packets that pass the protocol's checks but are not the glove's (another
+                   glove's, or noise that verifies); what the checker requires of each
+                   corruption: :data:`gloved.soak.checker.FAULT_REQUIREMENTS`
 ``stall_short``    no frames for 0.2-0.6 x the daemon's stall timeout (must not disconnect)
 ``stall_long``     no frames for 1.5-2.5 x the stall timeout (the daemon must reconnect)
 ``unplug``         the pty goes away for 0.2-2 s, then a new pty (new path, same link)
@@ -36,13 +42,17 @@ import random
 from collections.abc import Sequence
 from typing import Any
 
-from gloved.soak.checker import FAULT_KINDS
+from gloved.soak.checker import CORRUPTIONS, FAULT_KINDS
 
 #: kinds aimed at one glove (the others act on the whole system)
 GLOVE_KINDS = (
     "garbage",
     "truncated",
     "bad_checksum",
+    "byte_loss",
+    "digit_sub",
+    "letter_sub",
+    "impostor",
     "stall_short",
     "stall_long",
     "unplug",
@@ -74,7 +84,7 @@ def parse_every(text: str) -> tuple[float, float]:
 def _params(kind: str, rng: random.Random, stall_timeout_s: float) -> dict[str, Any]:
     if kind == "garbage":
         return {"n": rng.randint(1, 512)}
-    if kind in ("truncated", "bad_checksum"):
+    if kind in CORRUPTIONS:
         return {"count": rng.randint(1, 3)}
     if kind == "stall_short":
         return {"s": round(rng.uniform(0.2, 0.6) * stall_timeout_s, 3)}
