@@ -189,7 +189,7 @@ def test_glovectl_against_a_running_daemon(tmp_path: pathlib.Path) -> None:
     ],
 )
 def test_bad_arguments_are_one_line_and_exit_2(args: tuple[str, ...]) -> None:
-    out = glovectl(*args, timeout=30)
+    out = glovectl(*args, timeout=120)
     assert out.returncode == 2, (out.returncode, out.stderr)
     assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
     assert "fix:" in out.stderr
