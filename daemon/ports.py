@@ -1,8 +1,9 @@
 """Ports: parsing ``--port`` specs, opening them through the driver registry, autodetection.
 
-A port spec is ``[PROTOCOL:]PATH_OR_URL``: ``vhand:/dev/ttyUSB0``, ``lucidgloves:/dev/rfcomm0``,
-``dg5-vhand:socket://10.0.0.5:9000``, or a bare path when ``--protocol`` / ``[gloves] protocol``
-names the protocol or autodetection can tell it.
+A port spec is ``[PROTOCOL[/HAND]:]PATH_OR_URL``: ``vhand:/dev/ttyUSB0``,
+``vhand/right:/dev/ttyUSB0`` (a glove whose protocol does not say which hand it is),
+``lucidgloves:/dev/rfcomm0``, ``dg5-vhand:socket://10.0.0.5:9000``, or a bare path when
+``--protocol`` / ``[gloves] protocol`` names the protocol or autodetection can tell it.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger("gloved.ports")
 
-#: ``word:rest`` where rest is not ``//``: a protocol prefix (or a typo of one)
-_HINT = re.compile(r"^([A-Za-z0-9][A-Za-z0-9_.+-]*):(?!//)(.*)$", re.S)
+#: ``word[/hand]:rest`` where rest is not ``//``: a protocol prefix (or a typo of one)
+_HINT = re.compile(r"^([A-Za-z0-9][A-Za-z0-9_.+-]*)(?:/(left|right))?:(?!//)(.*)$", re.S)
 #: ``scheme://...``: a pyserial URL
 _URL = re.compile(r"^([A-Za-z][A-Za-z0-9+.-]*)://")
 #: a prefix of hex digits, dots and dashes is a bus/address (a hidapi path such as
@@ -96,11 +97,13 @@ def parse_port(spec: str, default_protocol: str = "", where: str = "--port") -> 
     ``./`` path, an existing file's name, a pyserial URL (``socket://``, ``rfc2217://``,
     ``loop://``; an unknown scheme is refused too) and a hidapi bus address (``0001:0004:00``).
     Without a protocol the port is identified by the detector (sniff, then probe: the user
-    named the port, so probing is allowed) each time it is opened.
+    named the port, so probing is allowed) each time it is opened. ``/left`` or ``/right``
+    after the protocol names the hand of a glove that does not report it (the DG5 VHand).
     """
     spec = spec.strip()
     m = _HINT.match(spec)
     protocol = ""
+    hand = "unknown"
     url = spec
     if m and not _ADDRESS.match(m.group(1)) and not os.path.exists(spec):
         word = m.group(1)
@@ -111,7 +114,8 @@ def parse_port(spec: str, default_protocol: str = "", where: str = "--port") -> 
                 f"fix: use one of {', '.join(known)} (e.g. vhand:/dev/ttyUSB0), or write a "
                 f"path that contains ':' as ./PATH or /PATH"
             )
-        protocol, url = word, m.group(2)
+        protocol, url = word, m.group(3)
+        hand = m.group(2) or "unknown"
     protocol = protocol or default_protocol
     if not url:
         raise ValueError(f"{where} {spec!r}: no path or URL; fix: e.g. vhand:/dev/ttyUSB0")
@@ -127,7 +131,10 @@ def parse_port(spec: str, default_protocol: str = "", where: str = "--port") -> 
                 f"(vhand:/dev/ttyUSB0)"
             )
     return PortSpec(
-        url=url, protocol=canonical_protocol(protocol, where) if protocol else "", configured=True
+        url=url,
+        protocol=canonical_protocol(protocol, where) if protocol else "",
+        configured=True,
+        hand=hand,
     )
 
 
@@ -156,7 +163,8 @@ def identify(port: PortSpec, *, sniff_s: float = 2.5) -> PortSpec:
     result = detect.identify(port.url, detect.DetectConfig(sniff_s=sniff_s), allow_probe=True)
     if isinstance(result, detect.Rejected):
         raise ValueError(f"{port.url}: no glove recognised: {result.reason}")
-    return dataclasses.replace(port, protocol=result.protocol, hand=result.hand or port.hand)
+    hand = result.hand if result.hand in ("left", "right") else port.hand
+    return dataclasses.replace(port, protocol=result.protocol, hand=hand)
 
 
 #: a rejected port is examined again after this long (a glove may have been switched on since)

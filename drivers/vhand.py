@@ -37,6 +37,8 @@ Unconfirmed, and handled tolerantly:
   no real reply was captured, so any reply with LEN >= 19 is accepted (extra bytes are kept in
   ``details["id_extra"]``). A glove that never answers GET_ID but streams after start is accepted
   with ``details["id_reply"] = False`` and the port path as serial.
+- hand: nothing the glove sends names it (GET_ID carries none); ``hand=`` (from the port spec,
+  ``vhand/right:/dev/ttyUSB0``, or the detector) gives it, else it is "unknown".
 - finger order on a right glove, clock unit, status meaning, rate (about 100 Hz quoted), USB ids.
 
 Resync: a byte-by-byte lexer (gpsd style). Unlike BioKom's reader it rescans from the byte after
@@ -456,7 +458,7 @@ class VHandGlove(StreamGlove):
             details["id_reply"] = False
         else:
             details.update(reply, id_reply=True)
-            serial = f"vhand-{reply['glove_id']:04x}"
+            serial = vhand_serial(reply["glove_id"])
             self._glove_id = reply["glove_id"]
         return VHAND_SPEC.info(serial=serial, hand=self.hand, details=details)
 
@@ -488,6 +490,12 @@ class VHandGlove(StreamGlove):
         super().close()
 
 
+def vhand_serial(glove_id: int) -> str:
+    """The glove's serial from its GET_ID id: 4 hex digits (``0001``), so the daemon's glove id
+    reads ``dg5-vhand-0001-right``: the same for the same glove, whichever port it is on."""
+    return f"{glove_id & 0xFFFF:04x}"
+
+
 def probe_dg5_vhand(transport: SerialTransport, timeout_s: float = 1.5) -> GloveInfo | None:
     """Active identification for the detector: stop + drain if streaming, then GET_ID.
 
@@ -496,7 +504,7 @@ def probe_dg5_vhand(transport: SerialTransport, timeout_s: float = 1.5) -> Glove
     reply = query_id(transport, VHandLexer(), timeout_s)
     if reply is None:
         return None
-    return VHAND_SPEC.info(serial=f"vhand-{reply['glove_id']:04x}", details=reply)
+    return VHAND_SPEC.info(serial=vhand_serial(reply["glove_id"]), details=reply)
 
 
 def sniff_dg5_vhand(data: bytes) -> GloveInfo | None:
@@ -511,7 +519,7 @@ def sniff_dg5_vhand(data: bytes) -> GloveInfo | None:
     if len(found) < 2:
         return None
     return VHAND_SPEC.info(
-        serial=f"vhand-{found[-1]:04x}",
+        serial=vhand_serial(found[-1]),
         details={"mode": None, "sniffed_frames": len(found)},
     )
 

@@ -61,7 +61,7 @@ def test_silent_bridge_is_not_probed_unless_allowed():
         assert vhand.counters["host_bytes"] == 0  # never a probe byte
         result = detect.detect(DetectConfig(allow_probe=True, **FAST), ports=ports, hids=[])
         [f] = result.found
-        assert (f.protocol, f.glove_type, f.serial) == ("dg5-vhand", "dg5-vhand", "vhand-0007")
+        assert (f.protocol, f.glove_type, f.serial) == ("dg5-vhand", "dg5-vhand", "0007")
         assert "probe" in f.reason
 
 
@@ -74,7 +74,7 @@ def test_streaming_vhand_is_sniffed_without_probing():
         t.close()  # the glove keeps streaming
         ports = [PortInfo(vhand.path, *CP2102)]
         [f] = detect.detect(DetectConfig(**FAST), ports=ports, hids=[]).found
-        assert f.protocol == "dg5-vhand" and f.serial == "vhand-0003"
+        assert f.protocol == "dg5-vhand" and f.serial == "0003"
         assert vhand.counters["host_bytes"] == sent_before
 
 
@@ -104,7 +104,7 @@ def test_configured_ports_override_the_scan():
         assert set(found) == {glove.path, vhand.path} and not rejected
         assert found[glove.path].reason == "configured" and found[glove.path].hand == "right"
         # a configured port without protocol may be probed: the user named it
-        assert found[vhand.path].serial == "vhand-0009"
+        assert found[vhand.path].serial == "0009"
         bad = detect.detect(DetectConfig(ports=[PortSpec("loop://", protocol="nope")], scan=False))
         assert "unknown driver protocol" in bad.rejected[0].reason
 

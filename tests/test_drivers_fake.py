@@ -147,7 +147,7 @@ def test_cli_fake_prints_its_path_obeys_stdin_and_a_socket_and_stops_on_sigterm(
         path = proc.stdout.readline().strip()
         assert path.startswith("/dev/pts/")
         with VHandGlove(path) as glove:
-            assert glove.start().serial == "vhand-004d"
+            assert glove.start().serial == "004d"
             assert glove.read(1.0) is not None
         proc.stdin.write("garbage 32\n")
         proc.stdin.flush()

@@ -209,7 +209,7 @@ def test_vhand_over_socket_url_and_server_going_away_is_glove_lost():
     th.start()
     try:
         with VHandGlove(f"socket://127.0.0.1:{port}", stall_timeout_s=2.0) as glove:
-            assert glove.start().serial == "vhand-0abc"
+            assert glove.start().serial == "0abc"
             frames = [glove.read(1.0) for _ in range(20)]
             assert [f.device_seq for f in frames] == list(range(20))
             with pytest.raises(GloveLost):

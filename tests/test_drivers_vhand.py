@@ -183,7 +183,7 @@ def test_property_any_garbage_and_truncation_lose_no_valid_frame(frames, garbage
 def test_sniff_recognises_a_running_stream():
     data = b"xx" + b"".join(encode_sampling(1, 9, k) for k in range(3))
     ident = sniff_dg5_vhand(data)
-    assert ident is not None and ident.protocol == "dg5-vhand" and ident.serial == "vhand-0009"
+    assert ident is not None and ident.protocol == "dg5-vhand" and ident.serial == "0009"
     assert sniff_dg5_vhand(b"A512B300C2D4E5F511G511P0\n") is None
 
 
@@ -197,7 +197,7 @@ def test_handshake_reads_id_and_streams_mode1_at_100hz():
     ):
         info = glove.start()
         assert info.protocol == info.glove_type == "dg5-vhand"
-        assert info.serial == "vhand-1234" and info.details["device_type"] == "usb"
+        assert info.serial == "1234" and info.details["device_type"] == "usb"
         assert (info.raw_min, info.raw_max) == (0.0, 1000.0)
         frames = read_frames(glove, 30)
         assert len(frames) == 30
@@ -292,7 +292,7 @@ def test_unplug_is_glove_lost_within_the_stall_timeout_and_replug_works():
         with pytest.raises(GloveLost):
             VHandGlove(old)  # the old port is gone
         with VHandGlove(new) as again:
-            assert again.start().serial == "vhand-0005"
+            assert again.start().serial == "0005"
             frames = read_frames(again, 5)
             assert_consecutive([f.device_seq for f in frames])
 
@@ -354,7 +354,7 @@ def test_probe_identifies_and_leaves_the_glove_stopped():
             ident = probe_dg5_vhand(t, timeout_s=1.0)
         finally:
             t.close()
-        assert ident is not None and ident.serial == "vhand-0042"
+        assert ident is not None and ident.serial == "0042"
         assert not fake.protocol.streaming
     with FakeGlove(VHandFake(), rate_hz=200) as fake:
         fake.mute()
