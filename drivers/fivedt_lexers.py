@@ -4,6 +4,7 @@ serial/wireless kit and the older 8-bit Data Glove 5 (drivers, fakes, probes: fi
 Sources: 5DT Data Glove Ultra manual, appendix B (excerpt); 5DT SDK
 ``fglove.h`` (type codes ``DG5U_R = 0x10`` ...); vrpn/vrpn ``vrpn_Analog_5dt.C`` (the 8-bit glove:
 ``A``/``G``/``C``/``D``, 9- or 10-byte frames, wireless capability byte 0x40 / 0x01);
+vrpn/vrpn ``vrpn_5DT16.C`` (commit 893c749; the Data Glove 16 layout below);
 BackupTheBerlios/rorss-svn ``gloves/gloves.c`` (checksum = sum of the 7 value bytes, unconfirmed).
 
 **Ultra packet** (115200 8N1, the glove only transmits)::
@@ -15,6 +16,17 @@ The body's bit packing and the checksum are UNCONFIRMED, so every plausible vari
 - packing ``"12bit"``: two 12-bit values per 3 bytes, big-endian nibble order
   (``v0 = b0 << 4 | b1 >> 4``, ``v1 = (b1 & 0xF) << 8 | b2``): 24 body bytes, 29-byte packet;
 - packing ``"16bit"``: 16 big-endian uint16 with the top 4 bits zero: 32 body bytes, 37 bytes;
+- packing ``"dg16"``: the 5DT Data Glove 16's layout as VRPN's ``vrpn_5dt16`` reads it: ``<``
+  ``D``, 16 big-endian 16-bit values, two more bytes: 36 bytes (``vrpn_5DT16.C`` L143, L185,
+  L203-205). VRPN ignores the last two; here they are taken as checksum and ``>`` (as in the
+  Ultra packet: unconfirmed), and values as 12-bit (VRPN's sample thresholds, 1493-3029 in
+  ``server_src/vrpn.cfg``, fit). The glove also sends 7-byte info packets ``<`` ``I``,
+  hardware version major, minor, hand (bit 0: right), link (bit 0: wired), one byte VRPN
+  ignores (``>`` assumed) (``vrpn_5DT16.C`` L83-119, L185-192). Which glove it is: the file's
+  header says "the 5dt Data Glove 16 sensors", and VRPN's ``server_src/vrpn.cfg`` lists it as
+  the 16-sensor serial glove, apart from the Ultra (USB/wireless, ``vrpn_Analog_5dtUSB``): a
+  sibling of the Ultra serial kit (same ``<`` framing, 16 sensors), not the kit itself. Its
+  data packets name neither glove type nor hand: the hand comes from the last info packet.
 - checksum ``"between"``: sum mod 256 of the bytes between header and checksum (type..body);
 - checksum ``"all"``: sum mod 256 of every byte before the checksum, ``<`` included.
 
@@ -29,15 +41,31 @@ counted as ``skipped_other_glove``). Until the variant is locked a packet that v
 variant waits until the 37-byte variants can be ruled out too (or, via ``pending`` /
 ``accept_pending()``, until the driver saw the line go quiet).
 
+**Impostors.** An 8-bit checksum and a trailer byte let random bytes verify as a packet about
+once per 65,536 headers. Every packet carries ``run``: how many verified packets of its variant
+came back to back, with no byte between them. The driver identifies a glove only at the end of
+a run of three (random bytes practically never line up three times in a row) and then
+:meth:`FiveDTUltraSerialLexer.pin` s the lexer to that packet's variant, type byte and version
+byte, so a stray packet of another type or version is counted as ``skipped_other_glove`` and
+never becomes a frame or a new glove; a pinned Data Glove 16 (no type or version to hold it
+to) drops a packet that follows skipped bytes instead (``skipped_unconfirmed``).
+
 **Data Glove 5 (8-bit) frame** (19200 8N1 wired; 9600 for the transmit-only wireless glove)::
 
     0x80 | thumb | index | middle | ring | little | pitch | roll | checksum [| tail]
 
 The checksum is assumed to be the sum of the 7 value bytes mod 256 (VRPN never checks it:
-unconfirmed). Frames whose checksum fails are dropped, unless ``lenient=True``, which also
-accepts a frame whose checksum fails but whose structure is confirmed by the next header (or a
-tail byte then a header) right behind it; counted as ``bad_checksum_accepted``. Lenient mode can
-mistake garbage for a frame: use it only for a glove whose checksum differs. Some units add a
+unconfirmed). Random bytes pass it once in 256 headers, so a frame must also be framed by the
+stream: a 9-byte frame is taken only with a header, tail byte or ``G`` reply right behind it
+(or a quiet line, ``accept_pending()``); ``confirm`` (3) frames back to back start a run before
+any of them goes out; and the frame right behind skipped bytes is dropped (the stream's first
+excepted), as noise that verifies sits next to the garbage it came from (``skipped_unconfirmed``
+counts those). So a garbage burst costs the frame on either side of it, and random bytes pass
+three times in a row about once in 16 million headers. Frames whose checksum fails are
+dropped, unless ``lenient=True``, which also accepts a frame whose checksum fails but whose
+structure is confirmed by the next header (or a tail byte then a header) right behind it;
+counted as ``bad_checksum_accepted``. Lenient mode can mistake garbage for a frame: use it
+only for a glove whose checksum differs. Some units add a
 10th byte 0x55; the wireless glove always sends 10, ending in a capability byte (0x01 right
 hand, 0x40 left, per VRPN). ``frame_len="auto"`` learns 9 vs 10 from the stream (what follows
 each verified frame: a header, or a tail byte; a quiet line behind a frame, reported by the

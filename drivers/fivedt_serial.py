@@ -8,13 +8,23 @@ Two protocols (their byte layouts, the unconfirmed parts and the variants accept
   ``< type version 16x12-bit checksum >``; bit packing and checksum auto-detected (the variant
   whose checksums verify wins, like gpsd's lexer) or pinned with ``packing=`` / ``checksum=``.
   Two gloves on one kit: packets alternate, told apart by the type byte: ``hand=`` or
-  ``type_byte=`` keeps one. Sources: 5DT Ultra manual appendix B (excerpt); 5DT SDK ``fglove.h``.
+  ``type_byte=`` keeps one, else the glove of the first packets read. ``start()`` needs three
+  verified packets back to back (:data:`ULTRA_CONFIRM`; random bytes verify one at a time at
+  the checksum's odds, never three in a row), then keeps only packets of that variant, type and
+  version. The 5DT Data Glove 16's layout (``packing="dg16"``, auto-detected too) is the one
+  VRPN's ``vrpn_5dt16`` reads: ``<D`` data packets of 16 big-endian values and ``<I`` info
+  packets (vrpn ``vrpn_5DT16.C`` L83-106, L143, L185-205, commit 893c749; VRPN's sample config
+  runs it at 19200 baud: give ``baudrate=19200`` on a real line). Sources: 5DT Ultra manual
+  appendix B (excerpt); 5DT SDK ``fglove.h``; vrpn ``vrpn_5DT16.C``.
 - ``"5dt-serial"``, :class:`FiveDTSerialGlove`: the older 8-bit Data Glove 5, 19200 8N1
   (``wireless=True``: 9600, transmit-only, 10-byte frames ending in a capability byte).
   Handshake as VRPN ``vrpn_Analog_5dt.C``: ``A`` -> 0x55, ``G`` -> 32-byte info (``BR``,
   version, hand, pitch/roll flag, name), then ``D`` (stream) or, with ``poll=True``, one ``C``
-  per frame. Checksum = sum of the 7 value bytes (unconfirmed; ``lenient=True`` also accepts
-  frames failing it when the stream structure confirms them).
+  per frame (each answered with a fresh sample: the fake plays its motion one frame per ``C``).
+  Checksum = sum of the 7 value bytes (unconfirmed; ``lenient=True`` also accepts frames
+  failing it when the stream structure confirms them); since random bytes pass it once in 256,
+  frames come out only in runs of three back to back, and never beside skipped bytes
+  (fivedt_lexers).
 
 Frames: ``raw`` = the 5 finger values thumb..little in glove units (Ultra 0..4095,
 Data Glove 5 0..255);
