@@ -76,10 +76,12 @@ Lexer counters (shared with the driver, ``skipped_<kind>`` as in base.py): ``ski
 ``skipped_truncated`` (a header whose frame is cut short by a verified frame starting inside it),
 ``skipped_info`` (info packets), ``skipped_other_glove`` (filtered by hand / type byte), the
 8-bit glove also ``skipped_tail_bytes`` (a lone tail byte behind a frame while locked to 9) and
-``bad_checksum_accepted`` (lenient mode). No frame that fails its checks is ever returned;
-but a frame cut short followed by the next one can, at the checksum's odds (1/256 for the
-8-bit glove's 8-bit sum, about 1/65536 for an Ultra packet with its trailer), line up into an
-impostor that passes them. Garbage that holds no header byte can never do so (the property
+``bad_checksum_accepted`` (lenient mode), ``skipped_unconfirmed`` (frames or packets not
+confirmed by the stream, see "Impostors" and the 8-bit frame above). No frame that fails its
+checks is ever returned; a frame cut short followed by the next one can line up into bytes that
+pass them (1/256 for the 8-bit sum, about 1/65536 for an Ultra packet with its trailer), which
+is why the stream must confirm them too: the Ultra's pinned type and version bytes, the 8-bit
+glove's framing and runs. Garbage that holds no header byte can never do so (the property
 tests' premise).
 """
 
