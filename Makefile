@@ -46,7 +46,8 @@ soak: $(STAMP)
 		--protocols dg5-vhand,lucidgloves --fault-every 20-40 --seed 1 --require-all-faults \
 		--report out/soak-report.md $(SOAK_ARGS)
 
-## The shipped default models gloved/models/<glove_type>.npz, from the generator only.
+## The shipped default models gloved/models/<glove_type>.npz, fitted on the West & Hogan
+## recordings in ../shared/data (one line and the committed files kept without them).
 models: $(STAMP)
 	$(BIN)/python -m gloved.modelling.build_models
 

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from gloved.estimator import (
+    JOINT_NAMES,
     POSE_NAMES,
     CalibrationError,
     Estimator,
@@ -38,7 +39,7 @@ from gloved.estimator.calibration import pose_angles
 from .evaluate import FloatArray, Score, score
 from .progress import Progress
 from .recording import RecordedTrial
-from .robust import refit
+from .robust import constant_joints, cross_five, refit
 from .sensors import sensor_spec
 
 #: estimation mode of each glove type (seed paper: 5DT two-joint, DG5 PIP-only)
@@ -51,7 +52,7 @@ PERSONS = ("pooled", "size-proxy")
 #: selection, leave-one-subject-out on West & Hogan subjects 1-4 (all that shared/ has; the
 #: project keeps subjects 5-7 out as its held-out test), 0.05 degree threshold
 #: (``python -m gloved.modelling.select``; docs/modelling.md)
-IMPROVED_BY_GLOVE: dict[str, dict[str, float]] = {
+IMPROVED_BY_GLOVE: dict[str, dict[str, object]] = {
     "5dt-ultra": {"guard": 0.1, "hold": 1.0},
     "dg5-vhand": {"hold": 1.0, "unseen_all_five": 0.3},
 }
@@ -90,6 +91,8 @@ class FitOptions:
     hold: float = 0.0
     unseen_all_five: float = 0.0
     guard: float = 0.0
+    cross_five: float = 0.0
+    constant: tuple[str, ...] = ()
     # section VII with per-person fits (modelling.persons); "pooled" = one reference person
     persons: str = "pooled"
     shrink: float = 0.0
@@ -226,6 +229,21 @@ class FitOptions:
             "every cubic (tames extrapolation; e.g. 0.1; 0 = off)",
         )
         group.add_argument(
+            "--cross-five",
+            type=float,
+            default=None,
+            metavar="RIDGE",
+            help="add to every MCP and DIP (thumb CMC and IP) an additive cubic of all "
+            "five sensors fitted on the model's residual (RIDGE > 0, e.g. 3; 0 = off)",
+        )
+        group.add_argument(
+            "--constant",
+            default=None,
+            metavar="JOINT,...",
+            help="joints held at their training mean whatever the sensors say (e.g. "
+            "thumb_ip; '' = none): for a joint that does not carry over to new people",
+        )
+        group.add_argument(
             "--dip-on-estimate",
             action=argparse.BooleanOptionalAction,
             default=None,
@@ -267,6 +285,9 @@ class FitOptions:
             "borrow": args.borrow, "loss": args.loss, "unseen_median": args.unseen_median,
             "dip_on_estimate": args.dip_on_estimate, "hold": args.hold,
             "unseen_all_five": args.unseen_all_five, "guard": args.guard,
+            "cross_five": args.cross_five,
+            "constant": (tuple(j.strip() for j in args.constant.split(",") if j.strip())
+                         if args.constant is not None else None),
             "persons": args.persons, "shrink": args.shrink,
         }  # fmt: skip
         return dataclasses.replace(base, **{k: v for k, v in given.items() if v is not None})
@@ -292,6 +313,10 @@ def fit_recordings(trials: Sequence[RecordedTrial], glove_type: str,
         raise ValueError(f"persons must be one of {PERSONS}, got {options.persons!r}")
     if not 0.0 <= options.shrink <= 1.0:
         raise ValueError(f"--shrink must be in [0, 1], got {options.shrink}")
+    unknown = sorted(set(options.constant) - set(JOINT_NAMES))
+    if unknown:
+        raise ValueError(f"--constant: unknown joint {', '.join(unknown)}; the joints are "
+                         f"{', '.join(JOINT_NAMES)}")  # fmt: skip
     if options.persons == "size-proxy":
         from .persons import fit_size_proxy  # persons imports this module
 
@@ -351,9 +376,22 @@ def fit_as_given(trials: Sequence[RecordedTrial], glove_type: str, options: FitO
                              "guard": options.guard}  # fmt: skip
             model = model.replace(fit_info=json.dumps(info, sort_keys=True))
             bar.advance(1)
+    if options.cross_five > 0:
+        model = cross_five(model, est_trials, options.cross_five)
+        model = _note(model, cross_five=options.cross_five)
+    if options.constant:
+        mean = np.concatenate([tr.angles for tr in chosen]).mean(axis=0)
+        model = constant_joints(model, [JOINT_NAMES.index(j) for j in options.constant], mean)
+        model = _note(model, constant=list(options.constant))
     model = model.replace(ritual_reference=ritual_reference(chosen, ritual))
     S = np.concatenate([tr.sensors for tr in chosen])
     return model.replace(confidence_scale=confidence_scale(model, S))
+
+
+def _note(model: Model, **items: Any) -> Model:
+    info = json.loads(model.fit_info)
+    info.update(items)
+    return model.replace(fit_info=json.dumps(info, sort_keys=True))
 
 
 def confidence_scale(model: Model, S: FloatArray, max_frames: int = 4000) -> float:

@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"\nritual not better than no adaptation in {worse} of {len(rows)} cases; joints "
             f"worse than the constant pose (mean over cases): "
-            f"{[int(j) for j in np.flatnonzero(joints > consts)] or 'none'}"
+            f"{[int(j) for j in np.flatnonzero(joints > consts + 0.01)] or 'none'}"
         )
     if args.json:
         json.dump(out, sys.stdout, indent=1)

@@ -269,3 +269,78 @@ def refit(
                 C[k, :, 0], intercept[k, :, 0] = 0.0, const
     return model.replace(pip_coef=pip, mp_coef=mp, mp_reg_C=C, mp_reg_I=intercept, dip_coef=dip,
                          extra_coef=extra)  # fmt: skip
+
+
+#: joints a cross-finger correction may adjust: each finger's MCP (the thumb's CMC) and DIP (the
+#: thumb's IP) slots. The PIP slots (the thumb's MCP) are what each finger's own sensor measures
+#: most directly, and a DIP is composed on its finger's PIP cubic, so they stay as fitted.
+CROSS_JOINTS = (0, 2, 3, 5, 6, 8, 9, 11, 12, 14)
+
+
+def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
+    """``model`` plus a cross-finger correction: for each joint of :data:`CROSS_JOINTS`, one
+    ridge-regularised additive cubic of all five sensors (:func:`additive_cubic_fit`) fitted on
+    what the model gets wrong on every sample of every training trial (each trial weighing the
+    same), shared by every pattern and added to ``extra_coef``; its intercept joins the joint's
+    own constant. The pattern model answers "which grasp, how far closed"; the correction adds
+    what the other fingers' bend says about a joint that its own sensor sees only mixed with
+    its neighbour (5DT: MCP and PIP in one reading) or not at all (thumb CMC, DG5's MCP), the
+    way hand synergies couple them. The per-frame cost is unchanged (the same matrix).
+
+    Only for a model with one (pooled) reference person: the residual is that person's."""
+    if model.n_persons != 1:
+        raise ValueError("--cross-five needs one pooled reference person (--persons pooled)")
+    from gloved.estimator import Estimator  # the estimator's own forward path gives the residual
+
+    S, A, w = _whole_trials(trials)
+    residual = A - Estimator.from_model(model).estimate_batch(S).angles
+    extra = (np.zeros((1, model.n_patterns, 15, 5, 3)) if model.extra_coef is None
+             else model.extra_coef.copy())  # fmt: skip
+    mp = None if model.mp_coef is None else model.mp_coef.copy()
+    intercept = None if model.mp_reg_I is None else model.mp_reg_I.copy()
+    dip = None if model.dip_coef is None else model.dip_coef.copy()
+    for j in CROSS_JOINTS:
+        finger, part = divmod(j, 3)
+        if part == 2 and dip is None:
+            continue  # eq 1's DIP = 2/3 PIP has no constant of its own to take the intercept
+        coef, const = additive_cubic_fit(S, residual[:, j], w, ridge)
+        extra[:, :, j] += coef
+        if part == 2:
+            assert dip is not None
+            dip[:, :, finger, 3] += const
+        elif mp is not None:
+            mp[:, :, finger, 3] += const
+        else:
+            assert intercept is not None
+            intercept[:, :, finger] += const
+    return model.replace(extra_coef=extra, mp_coef=mp, mp_reg_I=intercept, dip_coef=dip)
+
+
+def constant_joints(model: Model, joints: Sequence[int], values: FloatArray) -> Model:
+    """``model`` with each joint of ``joints`` estimated as the constant ``values[j]`` for every
+    pattern and frame (its curve's coefficients zeroed, its ``extra_coef`` rows too)."""
+    mp = None if model.mp_coef is None else model.mp_coef.copy()
+    C = None if model.mp_reg_C is None else model.mp_reg_C.copy()
+    intercept = None if model.mp_reg_I is None else model.mp_reg_I.copy()
+    pip = model.pip_coef.copy()
+    dip = None if model.dip_coef is None else model.dip_coef.copy()
+    extra = None if model.extra_coef is None else model.extra_coef.copy()
+    for j in joints:
+        finger, part = divmod(int(j), 3)
+        c = float(values[j])
+        if extra is not None:
+            extra[:, :, j] = 0.0
+        if part == 0:
+            if mp is not None:
+                mp[:, :, finger] = [0.0, 0.0, 0.0, c]
+            if C is not None and intercept is not None:
+                C[:, :, finger] = 0.0
+                intercept[:, :, finger] = c
+        elif part == 1:
+            pip[:, :, finger] = [0.0, 0.0, 0.0, c]
+        elif dip is not None:
+            dip[:, :, finger] = [0.0, 0.0, 0.0, c]
+        else:
+            raise ValueError(f"joint {j}: eq 1's DIP (2/3 PIP) cannot be made constant alone")
+    return model.replace(mp_coef=mp, mp_reg_C=C, mp_reg_I=intercept, pip_coef=pip,
+                         dip_coef=dip, extra_coef=extra)  # fmt: skip

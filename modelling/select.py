@@ -24,7 +24,7 @@ import numpy as np
 
 from .compare import DEFAULT_DATA, MODES, load_subjects, split_score
 from .fitting import FitOptions
-from .recording import RecordedTrial
+from .recording import JOINT_NAMES, RecordedTrial
 
 #: one option each, as FitOptions changes (beyond the shared improved options)
 CANDIDATES: tuple[tuple[str, dict[str, object]], ...] = (
@@ -36,6 +36,7 @@ CANDIDATES: tuple[tuple[str, dict[str, object]], ...] = (
     ("soft max over sample points", {"point_aggregate": "logmeanexp"}),
     ("borrow 4", {"borrow": 4.0}),
     ("L1 loss", {"loss": "l1"}),
+    ("cross-finger correction of MCP/DIP (ridge 3)", {"cross_five": 3.0}),
     # the paper's section VII on these recordings (modelling.persons; "adapt" is how the held-out
     # subject is adapted, not a fit option)
     ("calibration offset (pooled person)", {"adapt": "calibrate"}),
@@ -101,6 +102,35 @@ def greedy(subjects: dict[int, list[RecordedTrial]], mode: str, pool: Sequence[i
     return chosen, log
 
 
+def constant_rule(subjects: dict[int, list[RecordedTrial]], mode: str,
+                  changes: dict[str, object], pool: Sequence[int]
+                  ) -> tuple[tuple[str, ...], list[str]]:  # fmt: skip
+    """(joints, log lines): after the selection, every joint whose leave-one-subject-out error
+    with the chosen options is above that of the constant pose (the training subjects' mean
+    angles) is held at that mean (``FitOptions.constant``): no joint may be worse than a hand
+    that never moves, whatever that costs the mean (a joint's whole loss is at most a few tenths
+    of a degree of it, below the selection's threshold, so the greedy rule alone would keep it)."""
+    fit = {k: v for k, v in changes.items() if k != "adapt"}
+    adapt = changes.get("adapt")
+    options = FitOptions.improved(None, **fit)
+    model_err = np.zeros(15)
+    const_err = np.zeros(15)
+    for test in pool:
+        train_ids = [k for k in pool if k != test]
+        got = split_score(subjects, mode, train_ids, test, options,
+                          None if adapt is None else str(adapt))  # fmt: skip
+        mean = np.concatenate([tr.angles for k in train_ids for tr in subjects[k]]).mean(axis=0)
+        truth = np.concatenate([tr.angles for tr in subjects[test]])
+        model_err += got.per_joint
+        const_err += np.abs(truth - mean).mean(axis=0)
+    joints = tuple(JOINT_NAMES[j] for j in range(15) if model_err[j] > const_err[j])
+    n = len(pool)
+    log = [f"  per joint vs the constant pose: {JOINT_NAMES[j]} {model_err[j] / n:.2f} vs "
+           f"{const_err[j] / n:.2f}" for j in range(15) if model_err[j] > const_err[j]]  # fmt: skip
+    log.append(f"  held at the training mean: {', '.join(joints) or 'none'}")
+    return joints, log
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m gloved.modelling.select", description=__doc__.split("\n\n")[0]
@@ -123,8 +153,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     pool = [int(k) for k in args.pool.split(",")]
     for mode in args.glove or MODES:
-        chosen, log = greedy(load_subjects(args.data, mode, pool), mode, pool, args.threshold)
-        print("\n".join(log))
+        subjects = load_subjects(args.data, mode, pool)
+        chosen, log = greedy(subjects, mode, pool, args.threshold)
+        joints, more = constant_rule(subjects, mode, chosen, pool)
+        if joints:
+            chosen["constant"] = joints
+        print("\n".join(log + more))
         print(f"{mode}: chosen {chosen}")
     return 0
 

@@ -104,3 +104,53 @@ def test_greedy_selection_keeps_only_what_lowers_the_loso_mean(monkeypatch):
     assert chosen == {} and log[-1].endswith("stop")
     chosen, log = select.greedy(subjects, "dg5-vhand", (1, 2, 3), threshold=-1e6)
     assert set(chosen) == {"unseen_all_five", "loss"}  # everything kept when any change counts
+
+
+def _pooled(recs):
+    return [dataclasses.replace(tr, hand_size_cm=None) for tr in recs]
+
+
+def test_cross_five_lowers_the_training_residual_and_keeps_the_forward_path(dg5_trials):
+    from gloved.modelling.robust import CROSS_JOINTS
+
+    recs = [dataclasses.replace(tr, person="pooled") for tr in _pooled(dg5_trials)]
+    base = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand"))
+    crossed = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand", cross_five=3.0))
+    S = np.concatenate([tr.sensors for tr in recs])
+    A = np.concatenate([tr.angles for tr in recs])
+    e0 = np.abs(Estimator.from_model(base).estimate_batch(S).angles - A).mean(axis=0)
+    e1 = np.abs(Estimator.from_model(crossed).estimate_batch(S).angles - A).mean(axis=0)
+    assert e1[list(CROSS_JOINTS)].sum() < e0[list(CROSS_JOINTS)].sum()  # what it was fitted for
+    pip_slots = [j for j in range(15) if j not in CROSS_JOINTS]
+    np.testing.assert_allclose(e1[pip_slots], e0[pip_slots], atol=1e-9)  # untouched
+    assert '"cross_five": 3.0' in crossed.fit_info
+    # one forward path: the per-frame estimate equals the batch one
+    est = Estimator.from_model(crossed)
+    batch = est.estimate_batch(S[::17])
+    for k in range(0, len(batch.angles), 5):
+        np.testing.assert_allclose(est.estimate(S[::17][k]).angles, batch.angles[k], atol=1e-7)
+
+
+def test_cross_five_refuses_a_model_of_several_reference_people(dg5_trials):
+    from gloved.modelling.robust import cross_five
+
+    model = fit_recordings(dg5_trials, "dg5-vhand", FitOptions.paper())  # 3 sized people
+    assert model.n_persons > 1
+    with pytest.raises(ValueError, match="pooled"):
+        cross_five(model, to_estimator_trials(dg5_trials), 3.0)
+
+
+def test_constant_joints_hold_the_training_mean_and_refuse_an_unknown_name(dg5_trials):
+    recs = _pooled(dg5_trials)
+    model = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand",
+                                                                 constant=("thumb_ip",)))  # fmt: skip
+    assert '"constant": ["thumb_ip"]' in model.fit_info
+    S = np.concatenate([tr.sensors for tr in recs])
+    mean = np.concatenate([tr.angles for tr in recs]).mean(axis=0)
+    got = Estimator.from_model(model).estimate_batch(S).angles
+    np.testing.assert_allclose(got[:, 2], mean[2], atol=1e-6)  # the training mean, every frame
+    assert np.ptp(got[:, 1]) > 5.0 and np.ptp(got[:, 4]) > 10.0  # the sensed joints still move
+    none = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand", constant=()))
+    assert np.ptp(Estimator.from_model(none).estimate_batch(S).angles[:, 2]) > 1.0
+    with pytest.raises(ValueError, match="unknown joint thumb_dip.*thumb_cmc"):
+        fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand", constant=("thumb_dip",)))
