@@ -11,11 +11,14 @@ stdout, one event per line, flushed:
     the reply to each control line: ``ok ...`` or ``error ...``
 Control lines (stdin, and each connection of ``--control-socket``, a unix stream socket whose
 replies go back on that connection): ``garbage N``, ``truncated``, ``bad_checksum``,
-``stall SECONDS``, ``unplug``, ``replug``, ``mute``, ``unmute``, ``rate HZ``, ``status``,
-``quit``. Runs until SIGTERM / SIGINT / ``quit``; exits 0. End of stdin does not stop it.
+``byte_loss``, ``digit_sub``, ``letter_sub``, ``impostor`` (a corrupted copy of the next frame,
+see gloved.drivers.fake), ``stall SECONDS``, ``unplug``, ``replug``, ``mute``, ``unmute``,
+``rate HZ``, ``status``, ``quit``. Runs until SIGTERM / SIGINT / ``quit``; exits 0. End of
+stdin does not stop it.
 ``--opt key=value`` goes to the protocol's fake (ints, floats, true/false, else text):
 e.g. dg5-vhand ``glove_id``, ``mode``; lucidgloves ``max_value``, ``encoding``, ``splay``,
-``joints``, ``force_feedback``, ``counter_in_joystick``.
+``joints``, ``force_feedback``, ``counter_in_joystick``; 5dt-ultra-serial ``packing``
+(``12bit``, ``16bit``, ``dg16``: the Data Glove 16 layout VRPN reads), ``checksum``.
 """
 
 from __future__ import annotations
