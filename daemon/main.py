@@ -165,7 +165,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.info("signal %s: stopping", signal.Signals(signum).name)
         sup.request_stop()
 
+    had_terminal = _has_terminal()
+
     def on_hup(signum: int, frame: object) -> None:
+        if had_terminal and not _has_terminal():  # the terminal gloved ran in went away
+            log.info("SIGHUP: the terminal hung up: stopping")
+            sup.request_stop()
+            return
         log.info("SIGHUP: reloading the configuration")
         sup.request_reload()
 
@@ -185,6 +191,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stderr.flush()
         os._exit(0)
     return 0
+
+
+def _has_terminal() -> bool:
+    """Whether gloved has a controlling terminal (run by hand): SIGHUP then means reload only
+    while that terminal is still there; when it hung up, SIGHUP is the hangup, and gloved stops
+    instead of running on with no one to see it. Under systemd there is none: always reload."""
+    try:
+        fd = os.open("/dev/tty", os.O_RDONLY | os.O_NOCTTY)
+    except OSError:
+        return False
+    os.close(fd)
+    return True
 
 
 def _close_session(session: Any, timeout_s: float = 0.3) -> None:

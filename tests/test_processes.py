@@ -85,7 +85,11 @@ def wait_descendants(
         lines = [cmdline(p) for p in pids]
         alternatives = [(w,) if isinstance(w, str) else w for w in want]
         if all(any(a in line for a in alt for line in lines) for alt in alternatives):
-            return pids
+            time.sleep(2.0)  # still running a moment later: up, not failing at start
+            dead = [cmdline(p) for p in pids if not alive(p)]
+            if not dead:
+                return pids | descendants(proc.pid)
+            pytest.fail(f"children exited at start: {dead}")
         time.sleep(0.3)
     pytest.fail(f"no descendants running {want} in {timeout_s} s: {lines}")
 
@@ -216,7 +220,7 @@ import pathlib, sys, time
 sys.path.insert(0, "tests")
 from daemon_helpers import Gloved, stand_in_model
 work = pathlib.Path(sys.argv[1])
-g = Gloved(["--listen", sys.argv[2], "--model-dir", str(stand_in_model(work / "models")),
+g = Gloved(["--listen", sys.argv[2], "--model-dir", str(stand_in_model(work / "models").parent),
             "--profile-dir", str(work / "profiles"), "--no-calibrate"])
 time.sleep(600)
 """
@@ -255,3 +259,68 @@ def test_glovectl_fake_dies_with_its_parent(sig: int) -> None:
         if parent.poll() is None:
             parent.kill()
             parent.wait()
+
+
+def test_gloved_run_in_a_terminal_stops_when_the_terminal_hangs_up(tmp_path) -> None:
+    """gloved started by hand: SIGHUP reloads while its terminal is there (kill -HUP), and
+    stops it once the terminal hung up, instead of leaving it running with no one to see it."""
+    import fcntl
+    import pty
+    import termios
+    import threading
+
+    from gloved.testing import stand_in_model
+
+    master, slave = pty.openpty()
+    argv = [sys.executable, "-m", "gloved.daemon.main", "--listen",
+            f"tcp/127.0.0.1:{free_port()}", "--model-dir", str(stand_in_model(tmp_path).parent),
+            "--profile-dir", str(tmp_path / "profiles"), "--no-calibrate",
+            "--log-level", "info"]  # fmt: skip
+    out = bytearray()
+
+    stop = threading.Event()
+
+    def drain() -> None:  # (select, so that closing the master below really closes it)
+        import select
+
+        while not stop.is_set():
+            if not select.select([master], [], [], 0.1)[0]:
+                continue
+            try:
+                chunk = os.read(master, 4096)
+            except OSError:
+                return
+            if not chunk:
+                return
+            out.extend(chunk)
+
+    proc = subprocess.Popen(
+        argv, cwd=ROOT, stdin=slave, stdout=slave, stderr=slave, start_new_session=True,
+        preexec_fn=lambda: fcntl.ioctl(0, termios.TIOCSCTTY, 0),
+    )  # fmt: skip
+    os.close(slave)
+    reader = threading.Thread(target=drain, daemon=True)
+    reader.start()
+    try:
+        end = time.monotonic() + 120
+        while b"gloved" not in out and time.monotonic() < end and proc.poll() is None:
+            time.sleep(0.2)
+        time.sleep(2.0)  # past start-up, signal handlers in place
+        proc.send_signal(signal.SIGHUP)
+        time.sleep(3.0)
+        assert proc.poll() is None, out.decode(errors="replace")[-2000:]
+        assert b"reloading" in out
+        stop.set()
+        reader.join(5)
+        os.close(master)  # the terminal goes away: the kernel sends SIGHUP
+        master = -1
+        try:
+            proc.wait(GONE_S)
+        except subprocess.TimeoutExpired:
+            pytest.fail("gloved still runs after its terminal hung up: " + out.decode()[-1500:])
+    finally:
+        if master >= 0:
+            os.close(master)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
