@@ -37,6 +37,8 @@ class Bridge(Protocol):
 
     def close(self) -> None: ...
 
+    def counts(self) -> str: ...
+
 
 class Gloves:
     """Each glove's hand and calibrated hand size, from its status (``info.hand``,
@@ -213,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         runner.close()
         session.close()
     f = runner.fanout
-    print(f"gloved-bridge: {f.poses} poses, {f.errors} errors", file=sys.stderr)
+    counts = "".join(f"; {type(b).__name__} {b.counts()}" for b in runner.bridges)
+    print(f"gloved-bridge: {f.poses} poses, {f.errors} errors{counts}", file=sys.stderr)
     return 0
 
 

@@ -156,6 +156,9 @@ class OscBridge:
             for address, value in vrchat_parameters(pose["angles"], hand, self.cfg.prefix):
                 self._send(bytes(_message(address, value).dgram))
 
+    def counts(self) -> str:
+        return f"{self.sent} datagrams sent, {self.dropped} not sent, {self.skipped} poses skipped"
+
     def close(self) -> None:
         self.sock.close()
 

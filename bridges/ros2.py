@@ -344,6 +344,10 @@ class Ros2Bridge:
             prefix = f"{ros_name(glove)}_"
             self.tf.put(tf_payload(pose, hand, h_size_cm, self.cfg.frame_id, prefix))
 
+    def counts(self) -> str:
+        js = sum(p.seq for p in self.joint_states.values())
+        return f"{js} JointState, {self.tf.seq if self.tf else 0} TFMessage"
+
     def close(self) -> None:
         for pub in [*self.joint_states.values(), *([self.tf] if self.tf else [])]:
             pub.close()
