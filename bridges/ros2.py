@@ -307,6 +307,7 @@ class Ros2Bridge:
         self.zid = str(session.info.zid())
         self._next_id = self.NODE_ID + 1
         self._lock = threading.Lock()
+        self._new = threading.Lock()
         self.node_token = node_token(
             cfg.domain_id, self.zid, self.NODE_ID, cfg.namespace, cfg.node_name
         )
@@ -335,10 +336,12 @@ class Ros2Bridge:
         glove = pose["glove"]
         pub = self.joint_states.get(glove)
         if pub is None:
-            pub = self._publisher(
-                self.joint_states_topic(glove), JOINT_STATE, qos_keyexpr(depth=10)
-            )
-            self.joint_states[glove] = pub
+            with self._new:  # one publisher per glove, whichever callback sees it first
+                pub = self.joint_states.get(glove)
+                if pub is None:
+                    topic = self.joint_states_topic(glove)
+                    pub = self._publisher(topic, JOINT_STATE, qos_keyexpr(depth=10))
+                    self.joint_states[glove] = pub
         pub.put(joint_state_payload(pose, self.joint_names))
         if self.tf is not None:
             prefix = f"{ros_name(glove)}_"

@@ -203,3 +203,20 @@ def test_the_daemons_poses_arrive_over_osc_in_order(tmp_path: pathlib.Path, serv
             assert list(a) == pytest.approx(poses[s]["angles"], abs=1e-4)
             checked += 1
     assert checked > 50, (len(poses), sorted(poses)[:3], got[:3])
+
+
+def test_gloved_bridge_refuses_a_bad_config_and_no_bridge(tmp_path: pathlib.Path) -> None:
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(
+            [sys.executable, "-m", "gloved.bridges.main", *args],
+            capture_output=True, text=True, cwd=ROOT, timeout=120, check=False,
+        )  # fmt: skip
+
+    r = run("--seconds", "0.1")
+    assert r.returncode == 2 and "no bridge enabled" in r.stderr
+    bad = tmp_path / "gloved.toml"
+    bad.write_text("[osc]\nenabled = true\nport = 70000\n")
+    r = run("--config", str(bad))
+    assert r.returncode == 2 and "[osc] port = 70000" in r.stderr and "fix:" in r.stderr
+    r = run("--osc", "nonsense")
+    assert r.returncode == 2
