@@ -287,32 +287,37 @@ def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
     its neighbour (5DT: MCP and PIP in one reading) or not at all (thumb CMC, DG5's MCP), the
     way hand synergies couple them. The per-frame cost is unchanged (the same matrix).
 
-    Only for a model with one (pooled) reference person: the residual is that person's."""
-    if model.n_persons != 1:
-        raise ValueError("--cross-five needs one pooled reference person (--persons pooled)")
+    With several reference people each gets its own correction, fitted on its own trials
+    (matched by ``person_ids``) against its own curves (the estimator at its hand size)."""
     from gloved.estimator import Estimator  # the estimator's own forward path gives the residual
 
-    S, A, w = _whole_trials(trials)
-    residual = A - Estimator.from_model(model).estimate_batch(S).angles
-    extra = (np.zeros((1, model.n_patterns, 15, 5, 3)) if model.extra_coef is None
+    K = model.n_persons
+    extra = (np.zeros((K, model.n_patterns, 15, 5, 3)) if model.extra_coef is None
              else model.extra_coef.copy())  # fmt: skip
     mp = None if model.mp_coef is None else model.mp_coef.copy()
     intercept = None if model.mp_reg_I is None else model.mp_reg_I.copy()
     dip = None if model.dip_coef is None else model.dip_coef.copy()
-    for j in CROSS_JOINTS:
-        finger, part = divmod(j, 3)
-        if part == 2 and dip is None:
-            continue  # eq 1's DIP = 2/3 PIP has no constant of its own to take the intercept
-        coef, const = additive_cubic_fit(S, residual[:, j], w, ridge)
-        extra[:, :, j] += coef
-        if part == 2:
-            assert dip is not None
-            dip[:, :, finger, 3] += const
-        elif mp is not None:
-            mp[:, :, finger, 3] += const
-        else:
-            assert intercept is not None
-            intercept[:, :, finger] += const
+    for k, pid in enumerate(model.person_ids):
+        mine = list(trials) if K == 1 else [tr for tr in trials if tr.person == pid]
+        if not mine:
+            continue
+        S, A, w = _whole_trials(mine)
+        size = None if K == 1 else float(model.hand_size_cm[k])
+        residual = A - Estimator.from_model(model, hand_size_cm=size).estimate_batch(S).angles
+        for j in CROSS_JOINTS:
+            finger, part = divmod(j, 3)
+            if part == 2 and dip is None:
+                continue  # eq 1's DIP = 2/3 PIP has no constant of its own for the intercept
+            coef, const = additive_cubic_fit(S, residual[:, j], w, ridge)
+            extra[k, :, j] += coef
+            if part == 2:
+                assert dip is not None
+                dip[k, :, finger, 3] += const
+            elif mp is not None:
+                mp[k, :, finger, 3] += const
+            else:
+                assert intercept is not None
+                intercept[k, :, finger] += const
     return model.replace(extra_coef=extra, mp_coef=mp, mp_reg_I=intercept, dip_coef=dip)
 
 

@@ -131,19 +131,27 @@ def test_cross_five_lowers_the_training_residual_and_keeps_the_forward_path(dg5_
         np.testing.assert_allclose(est.estimate(S[::17][k]).angles, batch.angles[k], atol=1e-7)
 
 
-def test_cross_five_refuses_a_model_of_several_reference_people(dg5_trials):
+def test_cross_five_corrects_each_reference_person_on_its_own_trials(dg5_trials):
     from gloved.modelling.robust import cross_five
 
     model = fit_recordings(dg5_trials, "dg5-vhand", FitOptions.paper())  # 3 sized people
     assert model.n_persons > 1
-    with pytest.raises(ValueError, match="pooled"):
-        cross_five(model, to_estimator_trials(dg5_trials), 3.0)
+    crossed = cross_five(model, to_estimator_trials(dg5_trials), 3.0)
+    assert crossed.extra_coef is not None and crossed.extra_coef.shape[0] == model.n_persons
+    for k, pid in enumerate(model.person_ids):
+        mine = [tr for tr in dg5_trials if tr.person == pid]
+        S = np.concatenate([tr.sensors for tr in mine])
+        A = np.concatenate([tr.angles for tr in mine])
+        h = float(model.hand_size_cm[k])
+        e0 = np.abs(Estimator.from_model(model, hand_size_cm=h).estimate_batch(S).angles - A)
+        e1 = np.abs(Estimator.from_model(crossed, hand_size_cm=h).estimate_batch(S).angles - A)
+        assert e1[:, [0, 3, 6, 9, 12]].mean() < e0[:, [0, 3, 6, 9, 12]].mean(), pid
 
 
 def test_constant_joints_hold_the_training_mean_and_refuse_an_unknown_name(dg5_trials):
     recs = _pooled(dg5_trials)
-    model = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand",
-                                                                 constant=("thumb_ip",)))  # fmt: skip
+    options = FitOptions.improved("dg5-vhand", constant=("thumb_ip",))
+    model = fit_recordings(recs, "dg5-vhand", options)
     assert '"constant": ["thumb_ip"]' in model.fit_info
     S = np.concatenate([tr.sensors for tr in recs])
     mean = np.concatenate([tr.angles for tr in recs]).mean(axis=0)
@@ -152,5 +160,5 @@ def test_constant_joints_hold_the_training_mean_and_refuse_an_unknown_name(dg5_t
     assert np.ptp(got[:, 1]) > 5.0 and np.ptp(got[:, 4]) > 10.0  # the sensed joints still move
     none = fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand", constant=()))
     assert np.ptp(Estimator.from_model(none).estimate_batch(S).angles[:, 2]) > 1.0
-    with pytest.raises(ValueError, match="unknown joint thumb_dip.*thumb_cmc"):
+    with pytest.raises(ValueError, match=r"unknown joint thumb_dip.*thumb_cmc"):
         fit_recordings(recs, "dg5-vhand", FitOptions.improved("dg5-vhand", constant=("thumb_dip",)))
