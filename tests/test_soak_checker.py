@@ -434,4 +434,10 @@ def test_sent_records_of_the_new_corruptions_mark_their_frame_and_its_neighbours
     ]
     assert log.near_fault is not None
     assert log.near_fault.tolist() == [False, True, True, True, True]
+    kinds = ["frame"] * 4 + ["garbage"] + ["frame"] * 6
+    rec = np.zeros(len(kinds), SENT_DTYPE)
+    rec["kind"] = [SENT_KINDS.index(k) for k in kinds]
+    log = sc.SentLog.from_records("g", "5dt-serial", rec, None)
+    # the frame before the burst and the three after it
+    assert np.flatnonzero(log.near_fault).tolist() == [3, 4, 5, 6]
     assert set(sc.CORRUPTIONS) <= set(sc.FAULT_REQUIREMENTS) <= set(sc.FAULT_KINDS)

@@ -66,13 +66,18 @@ CORRUPTIONS = ("truncated", "bad_checksum", *VALUE_CORRUPTIONS)
 #: line cannot be told from the glove's own, so one pose per such copy is tolerated
 UNCHECKED_PROTOCOLS = ("lucidgloves",)
 #: protocols whose checksum is 8 bits only (5DT Data Glove 5): the driver drops the frame on
-#: either side of skipped bytes (noise that passes the sum sits next to them), so those may be lost
+#: either side of skipped bytes (noise that passes the sum sits next to them) and publishes the
+#: frames after them only once three in a row came back to back, so the frame before a fault
+#: and the three after it may be lost (the two after the first when the next fault breaks
+#: their run)
 WEAK_CHECKSUM_PROTOCOLS = ("5dt-serial",)
+#: frames after a fault that a weak-checksum driver may drop (see above)
+WEAK_CHECKSUM_AFTER = 3
 
 #: what the checker requires of the glove link's faults (docs/soak.md, "Fault kinds")
 FAULT_REQUIREMENTS: dict[str, str] = {
-    "garbage": "no pose from the garbage; every frame published (5dt-serial: but the frames on "
-    "either side of it)",
+    "garbage": "no pose from the garbage; every frame published (5dt-serial: but the frame "
+    "before it and the three after it)",
     "truncated": "no pose from the cut copy; the frame after it published",
     "bad_checksum": "no pose from the copy; the frame after it published",
     "byte_loss": "checksummed protocols: no pose from the copy; lucidgloves: at most one pose "
@@ -125,7 +130,8 @@ class SentLog:
     corrupt_of: np.ndarray
     n_corrupt: int = 0
     n_garbage: int = 0
-    #: (n,) bool, the frames right before or right after garbage or a corrupted copy (None: none)
+    #: (n,) bool, the frame right before garbage or a corrupted copy and the
+    #: :data:`WEAK_CHECKSUM_AFTER` frames after it (None: no such record)
     near_fault: np.ndarray | None = None
     #: identity -> frame indices, built once per key kind by :meth:`index`
     _index: dict[bool, dict[bytes, list[int]]] = dataclasses.field(
@@ -166,9 +172,7 @@ class SentLog:
                 corrupt_of[pos] = k
         near_fault = np.zeros(frames.shape[0], bool)
         for pos in frame_pos[is_corrupt | (kind == garbage_k)].tolist():
-            for j in (pos - 1, pos):
-                if 0 <= j < near_fault.shape[0]:
-                    near_fault[j] = True
+            near_fault[max(0, pos - 1) : pos + WEAK_CHECKSUM_AFTER] = True
         counter = frames["counter"].astype(np.int64)
         device_seq = counter % device_seq_modulo if device_seq_modulo else np.full_like(counter, -1)
         return cls(
