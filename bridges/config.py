@@ -90,6 +90,10 @@ SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
             'joint_prefix = "left_"',
         ),
         "tf": _opt(bool, None, "tf = true"),
+        "tf_rate_hz": _opt(
+            (int, float), lambda x: None if 0 <= x <= 10000 else "is outside 0-10000",
+            "tf_rate_hz = 60",
+        ),
         "tf_topic": _opt(str, _check_topic, 'tf_topic = "/tf"'),
         "frame_id": _opt(
             str, lambda x: None if _FRAME.match(x) else "is not a tf frame id",

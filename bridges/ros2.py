@@ -259,6 +259,8 @@ class Ros2Config:
     joint_states_topic: str = "/gloved/{glove}/joint_states"
     joint_prefix: str = ""
     tf: bool = True
+    #: at most this many TFMessages a second per glove (0: one per pose)
+    tf_rate_hz: float = 0.0
     tf_topic: str = "/tf"
     frame_id: str = "gloved"
     #: more Zenoh endpoints for the bridge's session (an rmw_zenohd router)
@@ -315,6 +317,8 @@ class Ros2Bridge:
         self.joint_names = tuple(f"{cfg.joint_prefix}{n}" for n in JOINT_NAMES)
         self.joint_states: dict[str, RosPublisher] = {}
         self.tf: RosPublisher | None = None
+        self._tf_interval_ns = int(1e9 / cfg.tf_rate_hz) if cfg.tf_rate_hz > 0 else 0
+        self._tf_last: dict[str, int] = {}
         if cfg.tf:
             self.tf = self._publisher(cfg.tf_topic, TF_MESSAGE, qos_keyexpr(depth=100))
 
@@ -344,6 +348,11 @@ class Ros2Bridge:
                     self.joint_states[glove] = pub
         pub.put(joint_state_payload(pose, self.joint_names))
         if self.tf is not None:
+            if self._tf_interval_ns:
+                now = time.monotonic_ns()
+                if now - self._tf_last.get(glove, -self._tf_interval_ns) < self._tf_interval_ns:
+                    return
+                self._tf_last[glove] = now
             prefix = f"{ros_name(glove)}_"
             self.tf.put(tf_payload(pose, hand, h_size_cm, self.cfg.frame_id, prefix))
 

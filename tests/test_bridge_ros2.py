@@ -197,6 +197,22 @@ def test_the_ros2_section_is_checked() -> None:
         parse({"rosetta": {"enabled": True}})
 
 
+def test_tf_rate_hz_thins_the_skeleton_not_the_joint_states() -> None:
+    conf = zenoh.Config()
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", "[]")
+    session = zenoh.open(conf)
+    try:
+        bridge = ros2.Ros2Bridge(session, ros2.Ros2Config(enabled=True, tf_rate_hz=0.05))
+        for _ in range(3):
+            bridge.on_pose(POSE, "left", None)
+        assert bridge.joint_states[POSE["glove"]].seq == 3
+        assert bridge.tf is not None and bridge.tf.seq == 1
+        bridge.close()
+    finally:
+        session.close()
+
+
 # ----------------------------------------------------------------------------- end to end
 class RosSide:
     """A Zenoh session standing in for a ROS 2 system's router: listens on loopback and keeps
