@@ -42,7 +42,7 @@ def test_every_frame_in_order_at_75_100_and_1000_hz(tmp_path: pathlib.Path) -> N
         gid: FakeGlove(VHandFake(glove_id=gid), rate_hz=rate, seed=gid)
         for gid, rate in RATES.items()
     }
-    ids = {gid: f"dg5-vhand-vhand-{gid:04x}-unknown" for gid in RATES}
+    ids = {gid: f"dg5-vhand-{gid:04x}-unknown" for gid in RATES}
     subs: list[Subscriber] = []
     try:
         for f in fakes.values():
