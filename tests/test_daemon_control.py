@@ -54,7 +54,7 @@ pose_congestion = "block"
 
 
 def gid(n: int) -> str:
-    return f"dg5-vhand-vhand-{n:04d}-unknown"
+    return f"dg5-vhand-{n:04d}-unknown"
 
 
 def session_to(endpoints: list[str]) -> zenoh.Session:

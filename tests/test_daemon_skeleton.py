@@ -65,7 +65,7 @@ def test_the_skeleton_follows_the_poses_while_subscribed(tmp_path: pathlib.Path)
     make_test_model(models)
     ep = f"tcp/127.0.0.1:{free_port()}"
     fake = FakeGlove(VHandFake(glove_id=5), rate_hz=200.0, seed=5)
-    gid = "dg5-vhand-vhand-0005-unknown"
+    gid = "dg5-vhand-0005-unknown"
     subs: list[Subscriber] = []
     try:
         fake.start()
