@@ -31,8 +31,9 @@ Also, in this process: the frame path's wire step alone, ``wire.pose(...)`` buil
 estimate's plain lists and packed by a reader's packer (``wire.packer()``), per frame.
 
 Prints Markdown rows ``| benchmark | figure | target |`` (collected by bench/run_all.py).
-Targets: 100 Hz p50 ≤ 0.45 ms, p99 ≤ 1.0 ms; 1 kHz no loss, p99 ≤ 1.0 ms;
-≤ 3 % of one core per glove at 100 Hz; ≤ 150 MB resident.
+Targets (printed beside the figures): quiet 100 Hz p50 ≤ 0.30 ms, p99 ≤ 0.8 ms; loaded
+p99 ≤ 1.0 ms; 1 kHz no loss; the daemon within 1.1× of the reference reader's latency and 1.5×
+of its CPU; ≤ 2 % of one core per glove at 100 Hz, ≤ 10 % at 1 kHz; ≤ 50 MB resident.
 """
 
 from __future__ import annotations
