@@ -13,9 +13,6 @@ import re
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 ROOMS = ("daemon", "drivers", "estimator", "modelling", "bridges")
-#: a room's rule until its row is in the README's layout table (the README is the rule once it
-#: is: the row must then say the same)
-PENDING_RULES: dict[str, set[str]] = {"bridges": {"daemon.wire", "daemon.config", "estimator"}}
 
 
 def layout_rules() -> dict[str, set[str]]:
@@ -31,8 +28,6 @@ def layout_rules() -> dict[str, set[str]]:
         folder, name, may = m.groups()
         assert folder == name, f"README layout: {folder}/ installs as gloved.{name}"
         rules[name] = set() if may == "nothing of ours" else {r.strip() for r in may.split(",")}
-    for room, rule in PENDING_RULES.items():
-        assert rules.setdefault(room, rule) == rule, f"README layout: {room}/ may import {rule}"
     return rules
 
 
