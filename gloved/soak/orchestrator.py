@@ -422,7 +422,7 @@ class Soak:
         try:
             if pf.kind == "garbage":
                 self.fake_cmd(pf.target or "", f"garbage {p['n']}")
-            elif pf.kind in ("truncated", "bad_checksum"):
+            elif pf.kind in sc.CORRUPTIONS:  # truncated, bad_checksum, byte_loss, …
                 for _ in range(p["count"]):
                     self.fake_cmd(pf.target or "", pf.kind)
             elif pf.kind in ("stall_short", "stall_long"):
