@@ -94,4 +94,4 @@ def test_gloved_usage_error_has_no_traceback() -> None:
         [*GLOVED, "--bogus"], cwd=ROOT, capture_output=True, text=True, timeout=120
     )
     assert run.returncode == 2 and "Traceback" not in run.stderr
-    assert run.stderr.strip().splitlines()[-1].startswith("gloved: error: unrecognized")
+    assert "unrecognized arguments: --bogus" in run.stderr.strip().splitlines()[-1]
