@@ -22,8 +22,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .compare import DEFAULT_DATA, MODES, load_subjects, split_score
-from .fitting import FitOptions
+from .compare import DEFAULT_DATA, MODES, load_subjects, split_score, train_trials
+from .convert import convert_west_hogan
+from .fitting import FitOptions, evaluate_model, fit_recordings, is_ritual
 from .recording import JOINT_NAMES, RecordedTrial
 
 #: one option each, as FitOptions changes (beyond the shared improved options)
@@ -102,29 +103,39 @@ def greedy(subjects: dict[int, list[RecordedTrial]], mode: str, pool: Sequence[i
     return chosen, log
 
 
-def constant_rule(subjects: dict[int, list[RecordedTrial]], mode: str,
+#: the glove units of the per-joint check: another unit of the type's sensor model and three
+#: gloves unlike it (``python -m gloved.modelling.heldout``'s default), each with the ritual
+CHECK_UNITS: tuple[tuple[int, str], ...] = ((3, "standard"), (1, "other"), (2, "other"),
+                                             (5, "other"))  # fmt: skip
+
+
+def constant_rule(data: pathlib.Path, subjects: dict[int, list[RecordedTrial]], mode: str,
                   changes: dict[str, object], pool: Sequence[int]
                   ) -> tuple[tuple[str, ...], list[str]]:  # fmt: skip
     """(joints, log lines): after the selection, every joint whose leave-one-subject-out error
     with the chosen options is above that of the constant pose (the training subjects' mean
     angles) is held at that mean (``FitOptions.constant``): no joint may be worse than a hand
-    that never moves, whatever that costs the mean (a joint's whole loss is at most a few tenths
-    of a degree of it, below the selection's threshold, so the greedy rule alone would keep it)."""
+    that never moves, whatever that costs the mean (a joint's whole loss is a few tenths of a
+    degree of the mean at most, below the selection's threshold, so the greedy rule alone would
+    keep it). Measured as a new user meets the model: the held-out subject on the glove units of
+    :data:`CHECK_UNITS`, adapted by the ritual (ritual poses off by N(0, 3°))."""
     fit = {k: v for k, v in changes.items() if k != "adapt"}
-    adapt = changes.get("adapt")
     options = FitOptions.improved(None, **fit)
     model_err = np.zeros(15)
     const_err = np.zeros(15)
     for test in pool:
         train_ids = [k for k in pool if k != test]
-        got = split_score(subjects, mode, train_ids, test, options,
-                          None if adapt is None else str(adapt))  # fmt: skip
+        model = fit_recordings(train_trials(subjects, train_ids, options), mode, options)
         mean = np.concatenate([tr.angles for k in train_ids for tr in subjects[k]]).mean(axis=0)
-        truth = np.concatenate([tr.angles for tr in subjects[test]])
-        model_err += got.per_joint
-        const_err += np.abs(truth - mean).mean(axis=0)
+        for seed, shape in CHECK_UNITS:
+            trials = convert_west_hogan([data / f"subject{test}.csv"], mode, unit_seed=seed,
+                                        noise_seed=1, shape=shape, ritual=True,
+                                        pose_sd_deg=3.0)  # fmt: skip
+            truth = np.concatenate([tr.angles for tr in trials if not is_ritual(tr)])
+            model_err += evaluate_model(model, trials, adapt="calibrate").per_joint
+            const_err += np.abs(truth - mean).mean(axis=0)
     joints = tuple(JOINT_NAMES[j] for j in range(15) if model_err[j] > const_err[j])
-    n = len(pool)
+    n = len(pool) * len(CHECK_UNITS)
     log = [f"  per joint vs the constant pose: {JOINT_NAMES[j]} {model_err[j] / n:.2f} vs "
            f"{const_err[j] / n:.2f}" for j in range(15) if model_err[j] > const_err[j]]  # fmt: skip
     log.append(f"  held at the training mean: {', '.join(joints) or 'none'}")
@@ -155,7 +166,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     for mode in args.glove or MODES:
         subjects = load_subjects(args.data, mode, pool)
         chosen, log = greedy(subjects, mode, pool, args.threshold)
-        joints, more = constant_rule(subjects, mode, chosen, pool)
+        joints, more = constant_rule(args.data, subjects, mode, chosen, pool)
         if joints:
             chosen["constant"] = joints
         print("\n".join(log + more))

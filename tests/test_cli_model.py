@@ -127,7 +127,8 @@ def test_fit_improved_records_its_options(recordings, tmp_path):
     assert loaded.dip_mode == "fitted"
     refit = _json.loads(loaded.fit_info)["refit"]
     assert refit["borrow"] == 2.0 and refit["unseen_median"] and refit["dip_on_estimate"]
-    assert (refit["guard"], refit["hold"]) == (0.1, 1.0)  # 5DT's own additions
+    assert (refit["guard"], refit["hold"]) == (0.1, 0.0)  # 5DT's own additions
+    assert _json.loads(loaded.fit_info)["cross_five"] == 3.0
 
 
 def test_bad_input_gives_one_clear_line(tmp_path, capsys):

@@ -93,11 +93,12 @@ def test_fit_arguments_carry_the_persons_options():
     opts = FitOptions.from_args(
         parser.parse_args(["--improved", "--persons", "size-proxy", "--shrink", "0.5"])
     )
-    assert (opts.persons, opts.shrink, opts.guard, opts.hold) == ("size-proxy", 0.5, 0.1, 1.0)
+    assert (opts.persons, opts.shrink, opts.guard, opts.cross_five) == ("size-proxy", 0.5, 0.1, 3.0)
     assert opts == FitOptions.improved("5dt-ultra", persons="size-proxy", shrink=0.5)
     dg5 = FitOptions.from_args(parser.parse_args(["--improved", "--glove", "dg5-vhand"]))
     assert dg5 == FitOptions.improved("dg5-vhand")
     assert (dg5.unseen_all_five, dg5.hold, dg5.guard) == (0.3, 1.0, 0.0)
+    assert dg5.constant == ("thumb_ip",)
     assert FitOptions.from_args(parser.parse_args([])).persons == "pooled"
 
 

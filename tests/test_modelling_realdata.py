@@ -51,7 +51,7 @@ def test_measured_bound_on_people_not_in_training(real_data_dir):
         folds["dg5-vhand", k].improved.overall < folds["dg5-vhand", k].baseline.overall
         for k in compare.SUBJECTS
     )
-    # 5DT mode (--improved: + guard 0.1, hold 1, chosen by LOSO on subjects 1-4): below the
+    # 5DT mode (--improved: + cross-five 3, guard 0.1, chosen by LOSO on subjects 1-4): below the
     # baseline in every fold and on average (small margins in folds 3 and 4: docs/modelling.md)
     assert all(
         folds["5dt-ultra", k].improved.overall < folds["5dt-ultra", k].baseline.overall
