@@ -14,7 +14,7 @@ import sys
 import threading
 import time
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from . import config as config_mod
 from . import sched
@@ -25,8 +25,15 @@ if TYPE_CHECKING:
 log = logging.getLogger("gloved")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error (exit 2), like every glovectl command."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"gloved: {message}; see `gloved --help`\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = _Parser(
         prog="gloved",
         description="Find data gloves, estimate 15 joint angles per frame and publish them "
         "over Zenoh (docs/wire-contract.md). Options override the config file.",
@@ -36,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--port",
         action="append",
         default=[],
-        metavar="[PROTOCOL:]PATH_OR_URL",
+        metavar="[PROTOCOL[/HAND]:]PATH_OR_URL",
         help="read this port instead of autodetecting (repeatable), e.g. vhand:/dev/ttyUSB0",
     )
     p.add_argument(
