@@ -168,7 +168,7 @@ def run() -> int:
                         "-m",
                         "gloved.daemon.main",
                         "--port",
-                        f"vhand:{fake.path}",
+                        f"vhand/right:{fake.path}",
                         "--listen",
                         ep,
                         "--profile-dir",

@@ -32,7 +32,7 @@ from gloved.drivers.fake import FakeGlove
 from gloved.drivers.vhand import VHandFake
 
 DEPLOY = ROOT / "deploy"
-GLOVE = "dg5-vhand-vhand-0009-unknown"
+GLOVE = "dg5-vhand-0009-unknown"
 OPEN = [150.0, 120.0, 130.0, 125.0, 140.0]
 USERS = {"gloved": "daemon-pw", "viewer": "viewer-pw", "operator": "operator-pw"}
 START = msgpack.packb({"action": "start"})

@@ -31,7 +31,7 @@ from gloved.testing import spawn
 
 pytestmark = pytest.mark.slow
 
-GLOVE = "dg5-vhand-vhand-0007-unknown"
+GLOVE = "dg5-vhand-0007-unknown"
 OPEN = [150.0, 120.0, 130.0, 125.0, 140.0]
 FIST = [600.0, 800.0, 820.0, 790.0, 760.0]
 
