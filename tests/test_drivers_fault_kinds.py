@@ -23,7 +23,7 @@ from gloved.drivers.fivedt_serial import (
     FiveDTUltraSerialFake,
     FiveDTUltraSerialGlove,
 )
-from gloved.drivers.lucidgloves import LucidFake, LucidGlove
+from gloved.drivers.lucidgloves import LucidFake, LucidGlove, LucidLexer
 from gloved.drivers.vhand import VHandFake, VHandGlove
 
 NEW_KINDS = ("byte_loss", "digit_sub", "letter_sub", "impostor")
@@ -100,3 +100,23 @@ def test_lucidgloves_reads_at_most_one_line_per_copy_and_keeps_its_full_scale() 
         assert len(stray) <= n
         assert glove.full_scale == scale == 1023.0  # no line changed the meaning of the rest
         assert len(frames) - len(stray) >= 120
+
+
+def test_a_lucidgloves_copy_often_reads_as_its_own_frame() -> None:
+    # a byte lost from, or a letter or digit changed in, the joystick, trigger or button keys
+    # leaves the five curls as they were: the driver reads the copy as a line with its frame's
+    # values (the soak's checker must match it as the copy's, not as a later identical frame)
+    fake = LucidFake(force_feedback=False)
+    rng = random.Random(5)
+    for kind in ("byte_loss", "digit_sub", "letter_sub"):
+        same = 0
+        for k in range(300):
+            line = fake.encode_frame([925 + k % 7, 1023, 1023, 1023, 1023], k)
+            lexer = LucidLexer()
+            lexer.buf += fake.corrupt(line, kind, rng) + line
+            first, second = lexer.pop(), lexer.pop()
+            if second is None:
+                continue  # the copy's line was rejected; the frame's was read
+            assert second["raw"] == (925.0 + k % 7, 1023.0, 1023.0, 1023.0, 1023.0)
+            same += first is not None and first["raw"] == second["raw"]
+        assert same >= 30, kind

@@ -441,3 +441,81 @@ def test_sent_records_of_the_new_corruptions_mark_their_frame_and_its_neighbours
     # the frame before the burst and the three after it
     assert np.flatnonzero(log.near_fault).tolist() == [3, 4, 5, 6]
     assert set(sc.CORRUPTIONS) <= set(sc.FAULT_REQUIREMENTS) <= set(sc.FAULT_KINDS)
+
+
+def lucid_log(corrupt_of: dict[int, str], n: int = 3000) -> sc.SentLog:
+    """A LucidGloves stream like the soak's recorded grasp: four fingers at full scale and the
+    thumb wandering over a few values, so each pose's values recur within a second, and a
+    200-frame static hold."""
+    i = np.arange(n)
+    raw = np.full((n, 5), 1023.0)
+    raw[:, 0] = 925 + np.round(5 * np.sin(i / 3.7))
+    raw[500:700, 0] = 900.0
+    co = np.zeros(n, np.uint8)
+    for k, kind in corrupt_of.items():
+        co[k] = SENT_KINDS.index(kind)
+    return sc.SentLog(
+        name="glove1",
+        protocol="lucidgloves",
+        t_ns=T0 + i * 2 * MS,
+        raw=raw,
+        device_seq=np.full(n, -1, np.int64),
+        corrupt_of=co,
+        n_corrupt=len(corrupt_of),
+    )
+
+
+@pytest.mark.parametrize(
+    "case",
+    [
+        "copy_keeps_the_curls",  # a byte lost from the joystick: the copy reads as its frame
+        "copy_reads_as_a_later_frame",  # a digit changed into a value sent a few frames later
+        "copies_back_to_back",  # three copies in a row, each read with its frame's curls
+        "copy_in_a_hold_keeps_the_curls",
+        "copy_in_a_hold_rejected",  # the driver dropped the copy's line: no pose from it
+        "copy_pose_not_received",  # the copy's pose published, lost on the way
+    ],
+)
+def test_a_lucidgloves_copy_with_a_sent_frames_curls_keeps_the_matching_in_step(case):
+    # the short soak's failure: a byte_loss copy whose five curls equal its frame's was
+    # matched to a later identical frame, putting every later pose ahead of its own (725
+    # duplicates, 723 lost, 600 extra in one run)
+    at = {"copy_in_a_hold_keeps_the_curls": 600, "copy_in_a_hold_rejected": 600}.get(case, 1000)
+    copies = [at, at + 1, at + 2] if case == "copies_back_to_back" else [at]
+    sent = lucid_log(dict.fromkeys(copies, "byte_loss"))
+    frames = list(range(sent.n))
+    override: dict[int, list[float]] = {}
+    seqs = None
+    if case != "copy_in_a_hold_rejected":
+        for k in reversed(copies):
+            frames.insert(k, k)  # the copy's pose, right before its frame's
+    if case == "copy_reads_as_a_later_frame":
+        later = next(k for k in range(at + 1, at + 20) if sent.raw[k, 0] != sent.raw[at, 0])
+        override[at] = sent.raw[later].tolist()
+    if case == "copy_pose_not_received":
+        seqs = [k for k in range(len(frames)) if k != at]
+        del frames[at]
+    recv = received(sent, frames, seqs=seqs, raw_override=override, glove="lucidgloves-x")
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert rep.passed, rep.failures
+    g = rep.gloves[0]
+    assert g.lost == 0 and g.lost_excused == 0
+    received_copies = 0 if case in ("copy_in_a_hold_rejected", "copy_pose_not_received") else 1
+    assert g.corrupt_tolerated == received_copies * len(copies)
+    m, _why = sc.match(sent, recv, sc.Limits())
+    assert sorted(m[m >= 0].tolist()) == list(range(sent.n))  # every frame matched once
+
+
+def test_a_lucidgloves_copy_may_not_hide_a_duplicate_or_a_lost_frame():
+    sent = lucid_log({1000: "byte_loss"})
+    frames = list(range(sent.n))
+    frames[1000:1000] = [1000, 1000]  # two poses with the copy's curls: one too many
+    recv = received(sent, frames, glove="lucidgloves-x")
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert not rep.passed and rep.gloves[0].corrupt_tolerated == 1
+    frames = list(range(sent.n))
+    frames.insert(1000, 1000)
+    del frames[1005]  # a frame right after the copy never published
+    recv = received(sent, frames, glove="lucidgloves-x")
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert "lost" in codes(rep)

@@ -362,6 +362,14 @@ def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np
     Returns ``m`` (k,) int64, the sent index or -1, and ``why`` (k,) uint8: OK, UNMATCHED (no such
     frame was sent), CORRUPT (it is a corrupted copy's content published as a frame) or DUPLICATE
     (that frame was already matched: published twice or out of order).
+
+    On a protocol matched by value alone with no checksum (:data:`UNCHECKED_PROTOCOLS`), a
+    value-changing copy (:data:`VALUE_CORRUPTIONS`) written just before frame ``f`` may be
+    published as a pose of its own, right before ``f``'s, and its values may equal ``f``'s or
+    a later frame's (a byte lost from the joystick or a button key leaves the five curls as
+    they were). When the pose at such a frame is the copy's (see :func:`_is_copy_pose`), it is
+    marked CORRUPT (then tolerated, one per copy, by :func:`tolerated_poses`) instead of taking
+    a later identical frame, which would put every later pose one frame ahead of its own.
     """
     use_dev = uses_device_seq(sent, recv)
     index = sent.index(use_dev)
@@ -372,13 +380,54 @@ def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np
     max_age = int(limits.max_age_s * 1e9)
     seq = recv.seq.tolist()
     stream = recv.stream.tolist() if recv.stream is not None else [0] * recv.n
+    keys = _keys(recv.device_seq, recv.raw, use_dev)
+    copies: list[int] = []  # frames a value-changing copy was written just before, ascending
+    if sent.protocol in UNCHECKED_PROTOCOLS and not use_dev:
+        from gloved.soak.fake import SENT_KINDS
+
+        kinds = [SENT_KINDS.index(k) for k in VALUE_CORRUPTIONS]
+        copies = np.flatnonzero(np.isin(sent.corrupt_of, kinds)).tolist()
+    is_copy = set(copies)
+    sent_keys = _keys(sent.device_seq, sent.raw, use_dev) if copies else []
+    done: set[int] = set()  # copies already accounted for (their pose found, or none)
+
+    def causal(i: int, c: int) -> bool:
+        return t_read[i] - max_age <= t_sent[c] <= t_read[i] + limits.slack_ns
+
     last = -1
     skip = 0  # poses of this stream published but not received since the last match
-    for i, key in enumerate(_keys(recv.device_seq, recv.raw, use_dev)):
+    for i, key in enumerate(keys):
         if i and stream[i] == stream[i - 1]:
             skip += max(0, seq[i] - seq[i - 1] - 1)
         elif i:
             skip = 0
+        if copies:
+            # the frame this pose should carry; each pose published but not received took a
+            # frame, or a copy's line (so try as many frames back as copies were passed)
+            e = last + skip + 1
+            lo, hi = bisect.bisect_right(copies, last), bisect.bisect_right(copies, e)
+            passed = sum(1 for c in copies[lo:hi] if c not in done and c < e)
+            hit = None
+            for ee in range(e, e - min(skip, passed) - 1, -1):
+                if ee >= sent.n or not causal(i, ee):
+                    continue
+                if ee in done or ee not in is_copy:
+                    if sent_keys[ee] == key:
+                        hit = ee
+                        break
+                    continue
+                done.add(ee)
+                if _is_copy_pose(keys, seq, stream, i, sent_keys, ee):
+                    why[i] = CORRUPT  # the copy's line; frame ee comes next
+                    last, skip, hit = ee - 1, 0, -1
+                    break
+                hit = ee  # the copy made no pose (the driver rejected its line)
+                break
+            if hit is not None:
+                if hit >= 0:
+                    m[i] = last = hit
+                    skip = 0
+                continue
         cands = index.get(key)
         if not cands:
             why[i] = UNMATCHED
@@ -388,17 +437,43 @@ def match(sent: SentLog, recv: Received, limits: Limits) -> tuple[np.ndarray, np
         j = bisect.bisect_right(cands, last + skip)
         if j < len(cands):
             c = cands[j]
-            if t_read[i] - max_age <= t_sent[c] <= t_read[i] + limits.slack_ns:
+            if causal(i, c):
                 m[i] = last = c
                 skip = 0
                 continue
         # no unmatched identical frame written before this read: was it one already matched?
-        if j > 0 and t_read[i] - max_age <= t_sent[cands[j - 1]] <= t_read[i] + limits.slack_ns:
+        if j > 0 and causal(i, cands[j - 1]):
             prev = cands[j - 1]
             why[i] = CORRUPT if sent.corrupt_of[prev] else DUPLICATE
         else:
             why[i] = UNMATCHED
     return m, why
+
+
+def _is_copy_pose(
+    keys: Sequence[bytes],
+    seq: Sequence[int],
+    stream: Sequence[int],
+    i: int,
+    sent_keys: Sequence[bytes],
+    f: int,
+) -> bool:
+    """Is pose ``i``, due to carry frame ``f`` (which had a corrupted copy written just before
+    it), the copy's pose rather than ``f``'s? Yes when its values differ from ``f``'s; when they
+    are the same (a copy whose lost byte was outside the curls, or a held pose), yes when the
+    poses with those values from ``i`` on (counting by ``seq``, so with those published but not
+    received) outnumber the frames with them from ``f`` on."""
+    if keys[i] != sent_keys[f]:
+        return True
+    frames = 1
+    while f + frames < len(sent_keys) and sent_keys[f + frames] == sent_keys[f]:
+        frames += 1
+    k = i
+    while k + 1 < len(keys) and stream[k + 1] == stream[i] and keys[k + 1] == keys[i]:
+        k += 1
+        if seq[k] - seq[i] + 1 > frames:
+            return True
+    return False
 
 
 def tolerated_poses(sent: SentLog, recv: Received, why: np.ndarray, limits: Limits) -> np.ndarray:
@@ -615,6 +690,13 @@ def check_glove(
     lost_excused = 0
     # received poses per stream up to each index, to count the unmatched ones between two matches
     same_cum = {int(k): np.concatenate([[0], np.cumsum(stream == k)]) for k in np.unique(stream)}
+    # value-changing copies written before each frame (only where their poses are tolerated)
+    copy_cum = np.zeros(sent.n + 1, np.int64)
+    if sent.protocol in UNCHECKED_PROTOCOLS:
+        from gloved.soak.fake import SENT_KINDS
+
+        kinds = [SENT_KINDS.index(k) for k in VALUE_CORRUPTIONS]
+        copy_cum[1:] = np.cumsum(np.isin(sent.corrupt_of, kinds))
     tol_cum = {
         int(k): np.concatenate([[0], np.cumsum((stream == k) & tolerated)])
         for k in np.unique(stream)
@@ -631,10 +713,12 @@ def check_glove(
         cum = same_cum[int(stream[a])]
         received_between = int(cum[b] - cum[a + 1])  # unmatched poses, already failures
         gap = published_between - received_between  # published, not received
-        # poses of tolerated corrupted lines were published from no frame
-        from_frames = published_between - int(
-            tol_cum[int(stream[a])][b] - tol_cum[int(stream[a])][a + 1]
-        )
+        # poses of tolerated corrupted lines were published from no frame; so may have been
+        # poses published but not received, one per value-changing copy written after frame
+        # ma and before frame mb whose pose was not among those received
+        tolerated_between = int(tol_cum[int(stream[a])][b] - tol_cum[int(stream[a])][a + 1])
+        unseen_copies = int(copy_cum[mb + 1] - copy_cum[ma + 1]) - tolerated_between
+        from_frames = published_between - tolerated_between - min(gap, max(0, unseen_copies))
         if from_frames > n:
             extra += from_frames - n
         if gap < r:
