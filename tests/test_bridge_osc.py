@@ -9,6 +9,7 @@ in its own process; the server receives the poses in order with their angles.
 from __future__ import annotations
 
 import pathlib
+import socket
 import subprocess
 import sys
 import threading
@@ -19,12 +20,13 @@ from typing import Any
 import pytest
 from daemon_helpers import ROOT, Subscriber, free_port, gloved, make_test_model, wait_for
 from pythonosc.dispatcher import Dispatcher
-from pythonosc.osc_server import ThreadingOSCUDPServer
+from pythonosc.osc_server import BlockingOSCUDPServer
 
 from gloved.bridges import osc
 from gloved.bridges.config import ConfigError, parse
 from gloved.drivers.fake import FakeGlove
 from gloved.drivers.vhand import VHandFake
+from gloved.testing import spawn
 
 POSE = {
     "glove": "dg5-vhand-vh0042-left",
@@ -37,14 +39,17 @@ POSE = {
 
 
 class Server:
-    """A python-osc UDP server on 127.0.0.1 in a thread, keeping (address, args) received."""
+    """A python-osc UDP server on 127.0.0.1 in a thread, keeping (address, args) received in
+    the order they arrive (one thread reads every datagram; a thread per datagram, python-osc's
+    threading server, can record them out of order and falls behind on a busy machine)."""
 
     def __init__(self) -> None:
         self.got: list[tuple[str, tuple[Any, ...]]] = []
         self.lock = threading.Lock()
         d = Dispatcher()
         d.set_default_handler(self._on)
-        self.server = ThreadingOSCUDPServer(("127.0.0.1", 0), d)
+        self.server = BlockingOSCUDPServer(("127.0.0.1", 0), d)
+        self.server.socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
         self.port = self.server.server_address[1]
         self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
         self.thread.start()
@@ -168,7 +173,7 @@ def test_the_daemons_poses_arrive_over_osc_in_order(tmp_path: pathlib.Path, serv
             # the poses, seen by a subscriber of its own (in its own process)
             sub = Subscriber(ep, "gloved/*/pose", tmp_path / "poses")
             assert sub.wait_first(60), "the daemon streams no poses"
-            proc = subprocess.Popen(
+            proc = spawn(
                 [sys.executable, "-m", "gloved.bridges.main", "--connect", ep,
                  "--osc", f"127.0.0.1:{server.port}"],
                 stderr=(tmp_path / "bridge.log").open("w"), stdout=subprocess.DEVNULL, cwd=ROOT,
