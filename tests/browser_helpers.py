@@ -24,6 +24,8 @@ from typing import Any
 
 from websockets.sync.client import connect
 
+from gloved.testing import spawn
+
 CHROMIUM = pathlib.Path("/usr/bin/chromium")
 FLAGS = (
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -36,7 +38,7 @@ class Chromium:
     def __init__(self, tmp: pathlib.Path, path: pathlib.Path = CHROMIUM) -> None:
         self.profile = tmp / "chromium-profile"
         self.profile.mkdir(parents=True, exist_ok=True)
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [str(path), *FLAGS, f"--user-data-dir={self.profile}", "--remote-debugging-port=0",
              "about:blank"],
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
@@ -137,7 +139,7 @@ class View:
     """``glovectl view --port 0`` as a subprocess; ``url`` and ``ws_url`` once it serves."""
 
     def __init__(self, endpoint: str, extra: tuple[str, ...] = ()) -> None:
-        self.proc = subprocess.Popen(
+        self.proc = spawn(
             [sys.executable, "-m", "gloved.cli", "view", "--port", "0", "--connect", endpoint,
              *extra],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

@@ -34,6 +34,7 @@ from gloved.drivers.fake import FakeGlove
 from gloved.drivers.vhand import VHandFake
 from gloved.estimator.joints import JOINT_NAMES
 from gloved.estimator.skeleton import XR_HAND_JOINTS, hand_skeleton, quat_matrix
+from gloved.testing import spawn
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
 
@@ -248,7 +249,7 @@ class RosSide:
 
 
 def _bridge(args: list[str]) -> subprocess.Popen[str]:
-    return subprocess.Popen(
+    return spawn(
         [sys.executable, "-m", "gloved.bridges.main", *args],
         stderr=subprocess.PIPE,
         stdout=subprocess.DEVNULL,

@@ -24,6 +24,7 @@ from gloved.drivers.fivedt_serial import (
 )
 from gloved.drivers.motion import Motion
 from gloved.drivers.transport import open_serial
+from gloved.testing import spawn
 
 
 def assert_no_frame_lost(frames, fake: FakeGlove, glove=None) -> None:
@@ -337,7 +338,7 @@ def test_glovectl_fake_process_speaks_to_the_driver(protocol, opts, driver) -> N
     import subprocess
     import sys
 
-    proc = subprocess.Popen(
+    proc = spawn(
         [
             sys.executable,
             "-m",

@@ -20,6 +20,7 @@ from gloved.drivers.lucidgloves import LucidFake, LucidGlove
 from gloved.drivers.motion import Motion
 from gloved.drivers.transport import open_serial
 from gloved.drivers.vhand import VHandFake, VHandGlove
+from gloved.testing import spawn
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -121,7 +122,7 @@ def test_close_cleans_up_even_with_a_reader_attached():
 
 
 def _spawn(*args):
-    return subprocess.Popen(
+    return spawn(
         [sys.executable, "-m", "gloved.cli", "fake", *args],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,

@@ -17,6 +17,7 @@ from gloved.soak import faults as soak_faults
 from gloved.soak import orchestrator as soak
 from gloved.soak.checker import FAULT_KINDS
 from gloved.soak.fake import SENT_DTYPE, SENT_KINDS
+from gloved.testing import spawn
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -63,7 +64,7 @@ def test_options_are_parsed_or_refused_with_the_fix():
 
 def test_the_fake_process_keeps_its_link_on_the_live_pty_and_logs_what_it_sent(tmp_path):
     link = tmp_path / "glove0"
-    proc = subprocess.Popen(
+    proc = spawn(
         [
             sys.executable,
             "-m",
