@@ -326,17 +326,26 @@ def test_every_pose_arrives_as_a_joint_state_in_order(tmp_path: pathlib.Path) ->
     js = ros_side.on(js_key)
     assert len(js) > 100, (sorted({k for k, _, _ in ros_side.samples}), err)
 
-    # JointStates in order, no gap, each the pose with that read time
+    # JointStates in order, each the pose with that read time. The publisher drops what Zenoh
+    # cannot send at once (CongestionControl.DROP, as rmw_zenoh does for a KEEP_LAST topic: a
+    # slow ROS subscriber must not stall the bridge), so on a starved machine a burst can be
+    # lost; the attachment's sequence numbers show it as a gap, which must stay rare. The
+    # 1 kHz loss figure is bench/bench_bridges.py's.
     atts = [ros2.parse_attachment(a) for _, a in js]
     seqs = [s for s, _, _ in atts]
-    assert seqs == list(range(seqs[0], seqs[0] + len(seqs)))
+    assert seqs == sorted(set(seqs)), "JointStates out of order or twice"
+    missing = seqs[-1] - seqs[0] + 1 - len(seqs)
+    assert missing <= 0.05 * len(seqs), f"{missing} JointStates lost of {len(seqs) + missing}"
     msgs = [TYPESTORE.deserialize_cdr(p, "sensor_msgs/msg/JointState") for p, _ in js]
     stamps = [m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec for m in msgs]
     by_t = {p["t_ns"]: p for p in poses if p["glove"] == glove}
-    # while both the bridge and this test's pose subscriber listened: every pose, once, in order
+    # while both the bridge and this test's pose subscriber listened: the poses, once, in order
+    # (all of them but the gaps above)
     lo, hi = max(stamps[0], min(by_t)), min(stamps[-1], max(by_t))
     overlap = [t for t in stamps if lo <= t <= hi]
-    assert overlap == [t for t in sorted(by_t) if lo <= t <= hi]
+    published = [t for t in sorted(by_t) if lo <= t <= hi]
+    assert overlap == [t for t in published if t in set(overlap)]
+    assert len(published) - len(overlap) <= missing
     assert len(overlap) > 100
     for m, t in zip(msgs, stamps, strict=True):
         assert m.name == [f"g_{n}" for n in JOINT_NAMES]
