@@ -180,7 +180,8 @@ def set_value(cfg: Config, section: str, name: str, value: Any, where: str) -> N
     if opts is None:
         raise ConfigError(
             f"{where}: unknown section [{section}]; fix: use one of "
-            f"{', '.join(f'[{s}]' for s in SCHEMA)} (see docs/configuration.md)"
+            f"{', '.join(f'[{s}]' for s in SCHEMA)} (see docs/configuration.md), or "
+            f"[ros2], [osc] for gloved-bridge (docs/bridges.md)"
         )
     opt = opts.get(name)
     if opt is None:
@@ -202,6 +203,11 @@ def set_value(cfg: Config, section: str, name: str, value: Any, where: str) -> N
     cfg.explicit.add((section, name))
 
 
+#: sections of the same file that belong to ``gloved-bridge`` (checked by gloved.bridges.config,
+#: docs/bridges.md); the daemon skips them
+BRIDGE_SECTIONS = ("ros2", "osc")
+
+
 def load(path: str | os.PathLike[str] | None) -> Config:
     """Defaults, overlaid by the TOML file at ``path`` (if given), fully validated."""
     cfg = defaults()
@@ -219,6 +225,8 @@ def load(path: str | os.PathLike[str] | None) -> Config:
         raise ConfigError(f"{where}: not valid TOML: {err}; fix: correct the syntax there") from err
     cfg.source = where
     for section, table in data.items():
+        if section in BRIDGE_SECTIONS and isinstance(table, dict):
+            continue
         if not isinstance(table, dict):
             raise ConfigError(
                 f"{where}: top-level key {section!r} must be a [section] table; fix: put options "

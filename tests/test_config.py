@@ -286,3 +286,24 @@ def test_gloved_exits_2_with_one_line_on_a_mistyped_port_prefix(tmp_path: pathli
     assert lines[0].startswith("gloved: --port 'vhnad:/dev/ttyUSB0': unknown glove protocol")
     assert "did you mean 'vhand'" in lines[0] and "fix: use one of" in lines[0]
     assert "Traceback" not in proc.stderr
+
+
+def test_the_bridges_sections_in_the_same_file_are_left_to_gloved_bridge(
+    tmp_path: pathlib.Path,
+) -> None:
+    path = tmp_path / "gloved.toml"
+    path.write_text(
+        '[publish]\npose_congestion = "block"\n'
+        '[ros2]\nenabled = true\ndomain_id = 4\n[osc]\nhost = "127.0.0.1"\nport = 9000\n'
+    )
+    cfg = config.load(path)  # the daemon accepts the file gloved-bridge reads too
+    assert cfg.values["publish"]["pose_congestion"] == "block"
+    import tomllib
+
+    from gloved.bridges.config import parse
+
+    bridge = parse(tomllib.loads(path.read_text()), str(path))  # the bridge checks its own
+    assert bridge.ros2.enabled and bridge.osc.port == 9000
+    path.write_text("ros2 = 1\n")  # not a table: still refused
+    with pytest.raises(config.ConfigError, match="must be a \\[section\\] table"):
+        config.load(path)
