@@ -104,11 +104,14 @@ def test_status_limiter_puts_at_most_5_in_any_second_and_always_the_last() -> No
     lim = StatusLimiter(lambda: puts.append(time.monotonic()), max_puts=5, window_s=1.0)
     try:
         t0 = time.monotonic()
-        while time.monotonic() - t0 < 1.5:  # a flood: 1000 publishes in 1.5 s
+        n = 0
+        while time.monotonic() - t0 < 1.5:  # a flood: ~1000 publishes in 1.5 s (fewer when busy)
             lim.publish()
+            n += 1
             time.sleep(0.0015)
         time.sleep(1.2)  # the coalesced last one arrives within a window
-        assert lim.coalesced > 900
+        assert n > 100
+        assert lim.coalesced >= n - len(puts)  # every publish not put was coalesced
         assert len(puts) <= 5 * 3
         for i in range(len(puts) - 5):
             assert puts[i + 5] - puts[i] >= 0.999, puts
