@@ -295,6 +295,10 @@ _OUT_FLAT = np.concatenate(
         (4 * _OUT_INDEX[:, None] + np.arange(4)).ravel(),
     ]
 )
+# the trig products of pose(): per kind and finger (10 blocks) the 7 Phi terms times the 9 U
+# terms, as two gathers from the (160,) sines: Phi at 0-69 (7 per block), U at 70-159 (9 each)
+_PHI_AT = np.repeat(np.arange(70).reshape(10, 7), 9, axis=1).ravel()
+_U_AT = (70 + np.tile(np.arange(90).reshape(10, 1, 9), (1, 7, 1))).ravel()
 
 
 class HandModel:
@@ -524,7 +528,7 @@ class HandModel:
             M[0, :, 1::4] *= -1.0
             M[0, :, 2::4] *= -1.0
         M2 = np.einsum("...ijk,jku->...iu", M, _AB_TO_U)  # (2, 5, 24, 7, 9)
-        self._M = np.ascontiguousarray(M2.reshape(2, 5, 24, 63))
+        self._M = np.ascontiguousarray(M2.reshape(10, 24, 63))  # (kind, finger) blocks
 
     # the per-frame path ---------------------------------------------------------------------
     def pose(self, angles_deg: Any, ratios: Mapping[str, float] | None = None) -> Skeleton:
@@ -541,8 +545,8 @@ class HandModel:
         x[:15] = angles_deg
         x[-1] = 1.0
         t = np.sin(G @ x)
-        F = t[:70].reshape(2, 5, 7, 1) * t[70:].reshape(2, 5, 1, 9)  # Phi x U, per kind, finger
-        out = (self._M @ F.reshape(2, 5, 63, 1)).reshape(-1).take(_OUT_FLAT)
+        F = t.take(_PHI_AT) * t.take(_U_AT)  # Phi x U, per kind and finger: (10 * 63,)
+        out = np.matmul(self._M, F.reshape(10, 63, 1)).reshape(-1).take(_OUT_FLAT)
         return Skeleton(out[:78].reshape(26, 3), out[78:].reshape(26, 4), self.radii)
 
 
