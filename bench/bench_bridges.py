@@ -18,7 +18,6 @@ import itertools
 import json
 import os
 import pathlib
-import signal
 import subprocess
 import sys
 import tempfile
@@ -26,36 +25,9 @@ import threading
 import time
 from typing import Any
 
+from gloved.testing import percentile, serve_fake_vhand, stop_process
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def run_fake(rate: float) -> int:
-    """Child mode: a fake VHand; prints its pty path; streams until SIGTERM."""
-    from gloved.drivers.fake import FakeGlove
-    from gloved.drivers.vhand import VHandFake
-
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: stop.set())
-    with FakeGlove(VHandFake(glove_id=0x43), rate_hz=rate) as fake:
-        fake.start()
-        print(fake.path, flush=True)
-        stop.wait()
-    return 0
-
-
-def pct(xs: list[float], q: float) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(q * len(s)))] if s else float("nan")
-
-
-def stop(proc: subprocess.Popen[Any]) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def measure(rate: float, seconds: float, tf: bool, tmp: pathlib.Path) -> dict[str, Any]:
@@ -140,9 +112,9 @@ def measure(rate: float, seconds: float, tf: bool, tmp: pathlib.Path) -> dict[st
         sub_pose.undeclare()
     finally:
         if bridge is not None:
-            stop(bridge)
-        stop(daemon)
-        stop(fake)
+            stop_process(bridge)
+        stop_process(daemon)
+        stop_process(fake)
         if pose_side is not None:
             pose_side.close()
         sub_ros.undeclare()
@@ -165,8 +137,8 @@ def measure(rate: float, seconds: float, tf: bool, tmp: pathlib.Path) -> dict[st
         "n": len(window),
         "expected": len(expected),
         "lost": max(missing, gaps),
-        "p50": pct(lat, 0.5),
-        "p99": pct(lat, 0.99),
+        "p50": percentile(lat, 0.5),
+        "p99": percentile(lat, 0.99),
         "cpu": cpu,
         "load": os.getloadavg()[0],
     }
@@ -184,7 +156,7 @@ def main() -> int:
     p.add_argument("--rate", type=float, default=1000.0)
     args = p.parse_args()
     if args.fake:
-        return run_fake(args.fake)
+        return serve_fake_vhand(args.fake, 0x43)
     print("| benchmark | figure | target |")
     print("|---|---|---|")
     for tf in (True, False):

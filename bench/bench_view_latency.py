@@ -19,44 +19,15 @@ import json
 import os
 import pathlib
 import re
-import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from typing import Any
 
+from gloved.testing import percentile, serve_fake_vhand, stop_process
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-def run_fake(rate: float) -> int:
-    """Child mode: a fake VHand; prints its pty path; streams until SIGTERM."""
-    from gloved.drivers.fake import FakeGlove
-    from gloved.drivers.vhand import VHandFake
-
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *a: stop.set())
-    with FakeGlove(VHandFake(glove_id=0x44), rate_hz=rate) as fake:
-        fake.start()
-        print(fake.path, flush=True)
-        stop.wait()
-    return 0
-
-
-def pct(xs: list[float], q: float) -> float:
-    s = sorted(xs)
-    return s[min(len(s) - 1, int(q * len(s)))] if s else float("nan")
-
-
-def stop(proc: subprocess.Popen[Any]) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
@@ -111,19 +82,19 @@ def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
                 hop.append((msg["t_view_ns"] - msg["t_mono_ns"]) / 1e6)
                 seqs.append(msg["seq"])
     finally:
-        stop(view)
-        stop(daemon)
-        stop(fake)
+        stop_process(view)
+        stop_process(daemon)
+        stop_process(fake)
     if not page:
         raise RuntimeError("no pose reached the page")
     gaps = sum(b - a - 1 for a, b in itertools.pairwise(seqs) if b > a)
     return {
         "n": len(page),
         "gaps": gaps,
-        "p50": pct(page, 0.5),
-        "p99": pct(page, 0.99),
-        "hop50": pct(hop, 0.5),
-        "hop99": pct(hop, 0.99),
+        "p50": percentile(page, 0.5),
+        "p99": percentile(page, 0.99),
+        "hop50": percentile(hop, 0.5),
+        "hop99": percentile(hop, 0.99),
         "load": os.getloadavg()[0],
     }
 
@@ -135,7 +106,7 @@ def main() -> int:
     p.add_argument("--rates", default="100,1000")
     args = p.parse_args()
     if args.fake:
-        return run_fake(args.fake)
+        return serve_fake_vhand(args.fake, 0x44)
     print("| benchmark | figure | target |")
     print("|---|---|---|")
     for rate in (float(r) for r in args.rates.split(",")):

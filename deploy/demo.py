@@ -24,7 +24,6 @@ import contextlib
 import os
 import pathlib
 import select
-import signal
 import subprocess
 import sys
 import tempfile
@@ -98,7 +97,7 @@ def moving_part(trial: Any) -> Any:
 def start_view(ep: str, tty: bool) -> tuple[subprocess.Popen[str] | None, str | None]:
     """``glovectl view`` on a free port of 127.0.0.1: (its process, its page's URL), or
     (None, None) with the reason printed when it could not start."""
-    from gloved.testing import spawn
+    from gloved.testing import spawn, stop_process
 
     view = spawn(
         [sys.executable, "-m", "gloved.cli", "view", "--connect", ep, "--port", "0"],
@@ -113,21 +112,10 @@ def start_view(ep: str, tty: bool) -> tuple[subprocess.Popen[str] | None, str | 
     line = view.stdout.readline().strip() if ready else ""
     url = line.split()[2] if line.startswith("glovectl view: http") else None
     if url is None:
-        stop(view)
+        stop_process(view, 5.0)
         print(f"demo: glovectl view did not start ({line or 'no answer in 20 s'})", file=sys.stderr)
         return None, None
     return view, url
-
-
-def stop(proc: subprocess.Popen[str]) -> None:
-    """SIGTERM, then SIGKILL if it has not ended within 5 s."""
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-    try:
-        proc.wait(5)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
 
 
 def main() -> int:
@@ -146,7 +134,7 @@ def run() -> int:
     from gloved.drivers.fake import FakeGlove
     from gloved.drivers.motion import load_motion_csv
     from gloved.drivers.vhand import VHandFake
-    from gloved.testing import free_port, spawn
+    from gloved.testing import free_port, spawn, stop_process
 
     tty = sys.stdout.isatty()
     seconds = float(os.environ.get("DEMO_SECONDS", "0" if tty else "10"))
@@ -201,7 +189,7 @@ def run() -> int:
             finally:
                 for proc in (watcher, view, daemon):
                     if proc is not None:
-                        stop(proc)
+                        stop_process(proc, 5.0)
     return rc
 
 

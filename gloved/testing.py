@@ -8,7 +8,9 @@
   cannot outlive the process that started it, however that one ends (the kernel's parent-death
   signal);
 - :func:`stop_on_signals`: SIGTERM and SIGHUP become :class:`Stopped` (a KeyboardInterrupt), so
-  the ``finally`` blocks that stop the children run when the parent is told to stop.
+  the ``finally`` blocks that stop the children run when the parent is told to stop;
+- :func:`stop_process`, :func:`percentile` and :func:`serve_fake_vhand`: what the benchmarks
+  and the demo share (end a child, a rank quantile, a fake glove as a child process).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import socket
 import subprocess
 import sys
 import threading
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 #: prctl(2) option: the signal the kernel sends this process when its parent thread exits
@@ -139,3 +141,35 @@ def stand_in_model(model_dir: pathlib.Path, glove_type: str = "dg5-vhand") -> pa
     model_dir.mkdir(parents=True, exist_ok=True)
     model.save(path)
     return path
+
+
+def stop_process(proc: Any, timeout_s: float = 10.0) -> None:
+    """End a child: SIGTERM, then SIGKILL if it has not ended within ``timeout_s``."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def percentile(xs: Sequence[float], q: float) -> float:
+    """The ``q`` quantile (0-1) of ``xs`` by rank (no interpolation); NaN for none."""
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(q * len(s)))] if s else float("nan")
+
+
+def serve_fake_vhand(rate_hz: float, glove_id: int, baud: int | None = 0) -> int:
+    """A benchmark's child mode: one fake DG5 VHand on a pty at ``rate_hz`` (``baud`` 0: link
+    unpaced); prints the pty's path, streams until SIGTERM."""
+    from gloved.drivers.fake import FakeGlove
+    from gloved.drivers.vhand import VHandFake
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *a: stop.set())
+    with FakeGlove(VHandFake(glove_id=glove_id), rate_hz=rate_hz, baud=baud) as fake:
+        fake.start()
+        print(fake.path, flush=True)
+        stop.wait()
+    return 0
