@@ -260,7 +260,10 @@ class Ros2Config:
     joint_prefix: str = ""
     tf: bool = True
     #: at most this many TFMessages a second per glove (0: one per pose)
-    tf_rate_hz: float = 0.0
+    #: /tf carries at most this many skeletons a second per glove (0: one per pose): tf
+    #: listeners and rviz need display rate, and at 1 kHz the skeleton is most of the
+    #: bridge's CPU (50 % of a core, and a lost burst of JointStates, measured)
+    tf_rate_hz: float = 100.0
     tf_topic: str = "/tf"
     frame_id: str = "gloved"
     #: more Zenoh endpoints for the bridge's session (an rmw_zenohd router)

@@ -281,7 +281,7 @@ def test_every_pose_arrives_as_a_joint_state_in_order(tmp_path: pathlib.Path) ->
     bridge_conf = tmp_path / "bridge.toml"
     bridge_conf.write_text(
         f'[ros2]\nenabled = true\ndomain_id = 4\nconnect = ["{ros_side.endpoint}"]\n'
-        'joint_prefix = "g_"\nframe_id = "world"\n'
+        'joint_prefix = "g_"\nframe_id = "world"\ntf_rate_hz = 0\n'  # one skeleton per pose
     )
     poses: list[dict[str, Any]] = []
     proc = None
