@@ -34,11 +34,11 @@ with ``JOYSTICK_BLANK``, the default build): 511/512 -> 1023, 2047/2048 -> 4095;
 guess is revised to 4095 only after :data:`REVISE_AFTER` consecutive accepted lines each carry
 a curl, joystick or splay value above 1024 (P may reach MAX + 1), as a bent hand on a 12-bit
 board does for as long as it is bent; a lost byte, an extra digit or a rejected line is one
-line, and a line with every value at or below 1024 restarts the count. Until then such a line
-is decoded as sent (values above the full scale, which the daemon refuses as out of range and
-counts as corrupt). The guess only ever goes up; ``counters["max_value_revised"]`` counts
-changes (in the daemon's latency ``counters``), ``GloveInfo.details["max_value_reason"]`` and
-:attr:`LucidLexer.max_reason` say why.
+line, and a line with every value at or below 1024 restarts the count. Until then a line whose
+finger reads above the full scale is refused (``skipped_out_of_range``): the firmware never
+sends one, so it is corrupt, never published. The guess only ever goes up;
+``counters["max_value_revised"]`` counts changes (in the daemon's latency ``counters``),
+``GloveInfo.details["max_value_reason"]`` and :attr:`LucidLexer.max_reason` say why.
 The driver reports the current value as :attr:`LucidGlove.full_scale` (every frame's
 ``extras["max_value"]`` carries it too).
 
@@ -57,7 +57,7 @@ Resync: lines split at ``\\n``; when a line holds a second ``A`` key (a line cut
 to the next one), or junk before an ``A``, parsing restarts at that ``A``, so a truncated line
 costs only itself. Garbage that happens to parse as a valid line cannot be told apart from one.
 Skips: ``skipped_bad_line``, ``skipped_truncated``, ``skipped_info``, ``skipped_garbage_bytes``,
-``skipped_overlong``.
+``skipped_overlong``, ``skipped_out_of_range`` (a finger above the full scale).
 """
 
 from __future__ import annotations
@@ -301,7 +301,21 @@ class LucidLexer(Lexer):
                 return fields
 
     def decode_line(self, line: bytes) -> dict[str, Any] | None:
-        """Fields of one line; None for an info-only line; LineRejected when invalid."""
+        """Fields of one line; None for an info-only line; LineRejected when invalid, or when a
+        finger reads above the glove's full scale (the firmware clamps every value to MAX, so
+        such a line is a corrupted one, e.g. a digit changed in transit; it still counts
+        towards a revision of the full scale, see the module doc)."""
+        fields = self._decode_line(line)
+        if fields is not None and self.max_value is not None:
+            top = max(fields["raw"])
+            if top > self.max_value:
+                raise LineRejected(
+                    "skipped_out_of_range",
+                    f"a finger reads {top:g}, above the glove's full scale {self.max_value}",
+                )
+        return fields
+
+    def _decode_line(self, line: bytes) -> dict[str, Any] | None:
         if b"&" in line:
             vals = parse_legacy(line)
             keyed: dict[str, int | None] = {"F": vals[5], "G": vals[6]}

@@ -111,16 +111,19 @@ def test_max_value_guess():
     assert guess_max_value({"A": 10}, 4095)[0] == 4095  # never lowered
     # a sustained run of lines above 10 bits (a bent hand on a 12-bit board) revises it
     bent = b"A3000B2C3D4E5F500G500P0\n"
-    lexer, _ = lex(b"A1B2C3D4E5F500G500P0\n" + bent * (REVISE_AFTER - 1))
+    lexer, frames = lex(b"A1B2C3D4E5F500G500P0\n" + bent * (REVISE_AFTER - 1))
     assert lexer.max_value == 1023 and lexer.counters["max_value_revised"] == 0
+    # until then a finger above the full scale is a corrupt line: refused, never a frame
+    assert len(frames) == 1 and lexer.counters["skipped_out_of_range"] == REVISE_AFTER - 1
     lexer.feed(bent)
-    lexer.pop_all()
+    assert [f["raw"][0] for f in lexer.pop_all()] == [3000.0]  # revised: read as sent
     assert lexer.max_value == 4095 and lexer.counters["max_value_revised"] == 1
     assert "in a row" in lexer.max_reason
     lexer, _ = lex(b"A1B2C3D4E5P1024\n" * 60)  # P reaches MAX + 1: no evidence
     assert lexer.max_value == 1023
-    lexer, _ = lex(bent * 60, max_value=1023)
+    lexer, frames = lex(bent * 60, max_value=1023)
     assert lexer.max_value == 1023  # configured: fixed
+    assert frames == [] and lexer.counters["skipped_out_of_range"] == 60
 
 
 #: one good line of a 10-bit board (blank joystick at 511), and what a bad link makes of it
@@ -229,7 +232,7 @@ def test_property_truncated_alpha_lines_lose_no_following_line(lines, cut):
         encoded[k - 1][: min(cut, len(encoded[k - 1]) - 2)] + encoded[k]
         for k in range(1, len(encoded))
     )
-    _, frames = lex(stream)
+    _, frames = lex(stream, max_value=4095)  # 12-bit curls; the joystick is no blank one
     assert [(f["raw"], f["extras"]["joystick"][0]) for f in frames] == [
         (tuple(float(v) for v in c), k) for k, (c, _, _) in enumerate(lines) if k > 0
     ]
