@@ -25,7 +25,7 @@ import threading
 import time
 from typing import Any
 
-from gloved.testing import percentile, serve_fake_vhand, stop_process
+from gloved.testing import percentile, serve_fake_vhand, start_fake_and_daemon, stop_process
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -68,17 +68,9 @@ def measure(rate: float, seconds: float, tf: bool, tmp: pathlib.Path) -> dict[st
             poses.append(msgpack.unpackb(s.payload.to_bytes())["t_ns"])
 
     sub_ros = ros_side.declare_subscriber("0/**", on_ros)
-    fake = subprocess.Popen(
-        [sys.executable, __file__, "--fake", str(rate)], stdout=subprocess.PIPE, text=True, cwd=ROOT
+    fake, daemon = start_fake_and_daemon(
+        __file__, rate, tmp / "gloved.toml", tmp / "profiles", ROOT
     )
-    assert fake.stdout is not None
-    path = fake.stdout.readline().strip()
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "gloved.daemon.main", "--config", str(tmp / "gloved.toml"),
-         "--port", f"vhand:{path}", "--no-calibrate", "--profile-dir", str(tmp / "profiles"),
-         "--log-level", "warning"],
-        cwd=ROOT,
-    )  # fmt: skip
     bridge = None
     pose_side = None
     try:

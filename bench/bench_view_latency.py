@@ -25,7 +25,7 @@ import tempfile
 import time
 from typing import Any
 
-from gloved.testing import percentile, serve_fake_vhand, stop_process
+from gloved.testing import percentile, serve_fake_vhand, start_fake_and_daemon, stop_process
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
@@ -37,17 +37,9 @@ def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
 
     ep = f"tcp/127.0.0.1:{free_port()}"
     (tmp / "gloved.toml").write_text(f"[zenoh]\nlisten = {json.dumps([ep])}\n")
-    fake = subprocess.Popen(
-        [sys.executable, __file__, "--fake", str(rate)], stdout=subprocess.PIPE, text=True, cwd=ROOT
+    fake, daemon = start_fake_and_daemon(
+        __file__, rate, tmp / "gloved.toml", tmp / "profiles", ROOT
     )
-    assert fake.stdout is not None
-    path = fake.stdout.readline().strip()
-    daemon = subprocess.Popen(
-        [sys.executable, "-m", "gloved.daemon.main", "--config", str(tmp / "gloved.toml"),
-         "--port", f"vhand:{path}", "--no-calibrate", "--profile-dir", str(tmp / "profiles"),
-         "--log-level", "warning"],
-        cwd=ROOT,
-    )  # fmt: skip
     view = subprocess.Popen(
         [sys.executable, "-m", "gloved.cli.glovectl", "view", "--port", "0", "--connect", ep],
         cwd=ROOT,

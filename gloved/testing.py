@@ -173,3 +173,22 @@ def serve_fake_vhand(rate_hz: float, glove_id: int, baud: int | None = 0) -> int
         print(fake.path, flush=True)
         stop.wait()
     return 0
+
+
+def start_fake_and_daemon(
+    script: str, rate_hz: float, config: pathlib.Path, profile_dir: pathlib.Path, root: pathlib.Path
+) -> tuple[Any, Any]:
+    """A benchmark's fake glove (``script --fake RATE``, :func:`serve_fake_vhand` as its child
+    mode) and a ``gloved`` reading it with ``config`` and no ritual: (fake, daemon) processes,
+    both children that end with their parent; end them with :func:`stop_process`."""
+    fake = spawn([sys.executable, script, "--fake", str(rate_hz)], stdout=subprocess.PIPE,
+                 text=True, cwd=root)  # fmt: skip
+    assert fake.stdout is not None
+    path = fake.stdout.readline().strip()
+    daemon = spawn(
+        [sys.executable, "-m", "gloved.daemon.main", "--config", str(config),
+         "--port", f"vhand:{path}", "--no-calibrate", "--profile-dir", str(profile_dir),
+         "--log-level", "warning"],
+        cwd=root,
+    )  # fmt: skip
+    return fake, daemon
