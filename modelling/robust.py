@@ -31,6 +31,15 @@ these changes, each off by default (``glovectl fit --borrow/--loss/--unseen-medi
   true PIP (E[DIP | estimated PIP]); this also serves the thumb IP, which is no function of the
   thumb MCP.
 
+After the refit, two more (``--cross-five``, ``--constant``; :func:`cross_five`,
+:func:`constant_joints`):
+
+- **cross_five**: each MCP and DIP slot (thumb CMC and IP) gets one additive cubic of all five
+  sensors fitted on the pattern model's residual (``extra_coef``), what the other fingers' bend
+  says of a joint its own sensor sees mixed or not at all.
+- **constant**: named joints held at their training mean, for a joint whose relation to the
+  sensors does not carry over to new people.
+
 The likelihood side (mu, Sigma, Box's M, eq 19) is untouched.
 """
 
