@@ -284,6 +284,8 @@ def refit(
 #: thumb's IP) slots. The PIP slots (the thumb's MCP) are what each finger's own sensor measures
 #: most directly, and a DIP is composed on its finger's PIP cubic, so they stay as fitted.
 CROSS_JOINTS = (0, 2, 3, 5, 6, 8, 9, 11, 12, 14)
+#: guard weight of the correction's components (:func:`_guard_components`)
+CROSS_GUARD = 0.1
 
 
 def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
@@ -306,6 +308,7 @@ def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
     mp = None if model.mp_coef is None else model.mp_coef.copy()
     intercept = None if model.mp_reg_I is None else model.mp_reg_I.copy()
     dip = None if model.dip_coef is None else model.dip_coef.copy()
+    grid = np.linspace(model.raw_min, model.raw_max, _GUARD_POINTS)
     for k, pid in enumerate(model.person_ids):
         mine = list(trials) if K == 1 else [tr for tr in trials if tr.person == pid]
         if not mine:
@@ -318,6 +321,7 @@ def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
             if part == 2 and dip is None:
                 continue  # eq 1's DIP = 2/3 PIP has no constant of its own for the intercept
             coef, const = additive_cubic_fit(S, residual[:, j], w, ridge)
+            coef, const = _guard_components(coef, const, S, w, grid)
             extra[k, :, j] += coef
             if part == 2:
                 assert dip is not None
@@ -328,6 +332,24 @@ def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
                 assert intercept is not None
                 intercept[k, :, finger] += const
     return model.replace(extra_coef=extra, mp_coef=mp, mp_reg_I=intercept, dip_coef=dip)
+
+
+def _guard_components(coef: FloatArray, const: float, S: FloatArray, w: FloatArray,
+                      grid: FloatArray) -> tuple[FloatArray, float]:  # fmt: skip
+    """An additive cubic's components (coef (5, 3), as :func:`additive_cubic_fit` returns them)
+    each refitted with guard points over the glove's raw range valued at the component clamped
+    to its data's range (:func:`guarded_cubic_fit`, weight :data:`CROSS_GUARD`): a sensor that
+    reads beyond every training reading (another glove, a badly held ritual) moves the
+    correction no further than the edge of what it was fitted on, instead of a cubic running
+    away (seen: hundreds of degrees at the thumb sensor's full scale)."""
+    out = np.zeros_like(coef)
+    for f in range(coef.shape[0]):
+        x = S[:, f]
+        poly = [*coef[f, ::-1], 0.0]  # highest power first, no constant
+        c = guarded_cubic_fit(x, np.polyval(poly, x), w, "l2", grid, CROSS_GUARD)
+        out[f] = c[2::-1]  # (a, b, c) of x, x², x³
+        const += float(c[3])
+    return out, const
 
 
 def constant_joints(model: Model, joints: Sequence[int], values: FloatArray) -> Model:
