@@ -270,7 +270,9 @@ def refit(
                     C[k, p, 0], intercept[k, p, 0] = 0.0, median
         if extra is not None:
             S_all, A_all, w_all = _whole_trials(mine)
+            grid_all = np.linspace(model.raw_min, model.raw_max, _GUARD_POINTS)
             coef, const = additive_cubic_fit(S_all, A_all[:, 0], w_all, unseen_all_five)
+            coef, const = _guard_components(coef, const, S_all, w_all, grid_all)
             extra[k, :, 0] = coef
             if mp is not None:
                 mp[k, :, 0] = [0.0, 0.0, 0.0, const]
@@ -336,7 +338,8 @@ def cross_five(model: Model, trials: Sequence[Trial], ridge: float) -> Model:
 
 def _guard_components(coef: FloatArray, const: float, S: FloatArray, w: FloatArray,
                       grid: FloatArray) -> tuple[FloatArray, float]:  # fmt: skip
-    """An additive cubic's components (coef (5, 3), as :func:`additive_cubic_fit` returns them)
+    """An additive cubic's components (coef (5, 3), as :func:`additive_cubic_fit` returns them;
+    the cross-finger correction's and thumb CMC from all five sensors)
     each refitted with guard points over the glove's raw range valued at the component clamped
     to its data's range (:func:`guarded_cubic_fit`, weight :data:`CROSS_GUARD`): a sensor that
     reads beyond every training reading (another glove, a badly held ritual) moves the
