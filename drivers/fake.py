@@ -107,22 +107,9 @@ from .motion import Motion, synthetic_motion
 if TYPE_CHECKING:
     from .base import ProtocolSpec
 
-FAULT_KINDS = (
-    "garbage",
-    "truncated",
-    "bad_checksum",
-    "byte_loss",
-    "digit_sub",
-    "letter_sub",
-    "impostor",
-    "stall",
-    "unplug",
-    "replug",
-    "mute",
-    "unmute",
-)
 #: kinds that write a corrupted copy of the next frame just before it
 CORRUPT_KINDS = ("truncated", "bad_checksum", "byte_loss", "digit_sub", "letter_sub", "impostor")
+FAULT_KINDS = ("garbage", *CORRUPT_KINDS, "stall", "unplug", "replug", "mute", "unmute")
 _DIGITS = b"0123456789"
 _LETTERS = b"ABCDEFGHIJKLMNOPQRSTUVWXYZ"
 

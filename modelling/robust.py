@@ -46,6 +46,7 @@ The likelihood side (mu, Sigma, Box's M, eq 19) is untouched.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -184,6 +185,19 @@ def _samples(trials: Sequence[Trial], N: int, trim: str, hold: float = 0.0
             np.concatenate([p[2] for p in parts]))  # fmt: skip
 
 
+def _hold_mp(mp: FloatArray | None, C: FloatArray | None, intercept: FloatArray | None,
+             where: tuple[Any, Any, Any], value: float) -> None:  # fmt: skip
+    """Make the MP slot (each finger's MCP, the thumb's CMC) at ``where`` (person, pattern,
+    finger; indices or slices) the constant ``value``, in whichever form the model has: the
+    two-joint mode's cubic ``mp_coef`` or the PIP-only mode's regression ``mp_reg_C`` and
+    ``mp_reg_I``."""
+    if mp is not None:
+        mp[where] = [0.0, 0.0, 0.0, value]
+    if C is not None and intercept is not None:
+        C[where] = 0.0
+        intercept[where] = value
+
+
 def refit(
     model: Model,
     trials: Sequence[Trial],
@@ -263,21 +277,14 @@ def refit(
             if unseen_median:
                 whole = np.concatenate([np.asarray(tr.angles)[:, 0] for tr in mine
                                         if tr.pattern == pname])  # fmt: skip
-                median = float(np.median(whole))
-                if mp is not None:
-                    mp[k, p, 0] = [0.0, 0.0, 0.0, median]
-                if C is not None and intercept is not None:
-                    C[k, p, 0], intercept[k, p, 0] = 0.0, median
+                _hold_mp(mp, C, intercept, (k, p, 0), float(np.median(whole)))
         if extra is not None:
             S_all, A_all, w_all = _whole_trials(mine)
             grid_all = np.linspace(model.raw_min, model.raw_max, _GUARD_POINTS)
             coef, const = additive_cubic_fit(S_all, A_all[:, 0], w_all, unseen_all_five)
             coef, const = _guard_components(coef, const, S_all, w_all, grid_all)
             extra[k, :, 0] = coef
-            if mp is not None:
-                mp[k, :, 0] = [0.0, 0.0, 0.0, const]
-            if C is not None and intercept is not None:
-                C[k, :, 0], intercept[k, :, 0] = 0.0, const
+            _hold_mp(mp, C, intercept, (k, slice(None), 0), const)
     return model.replace(pip_coef=pip, mp_coef=mp, mp_reg_C=C, mp_reg_I=intercept, dip_coef=dip,
                          extra_coef=extra)  # fmt: skip
 
@@ -370,11 +377,7 @@ def constant_joints(model: Model, joints: Sequence[int], values: FloatArray) -> 
         if extra is not None:
             extra[:, :, j] = 0.0
         if part == 0:
-            if mp is not None:
-                mp[:, :, finger] = [0.0, 0.0, 0.0, c]
-            if C is not None and intercept is not None:
-                C[:, :, finger] = 0.0
-                intercept[:, :, finger] = c
+            _hold_mp(mp, C, intercept, (slice(None), slice(None), finger), c)
         elif part == 1:
             pip[:, :, finger] = [0.0, 0.0, 0.0, c]
         elif dip is not None:

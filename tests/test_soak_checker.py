@@ -84,6 +84,14 @@ def codes(report: sc.Report) -> set[str]:
     return {f.code for f in report.failures}
 
 
+def test_the_checker_knows_every_corruption_the_fakes_make():
+    from gloved.drivers.fake import CORRUPT_KINDS, FAULT_KINDS
+
+    assert sc.CORRUPTIONS == CORRUPT_KINDS  # one vocabulary: the fakes' kinds, in their order
+    assert set(sc.VALUE_CORRUPTIONS) <= set(CORRUPT_KINDS) <= set(FAULT_KINDS)
+    assert set(CORRUPT_KINDS) <= set(SENT_KINDS)  # each has a code in the sent log
+
+
 @pytest.mark.parametrize("device_seq", [True, False])
 def test_a_perfect_stream_passes_with_every_count_equal(device_seq):
     sent = sent_log(device_seq=device_seq)

@@ -45,19 +45,7 @@ from typing import Any
 from gloved.soak.checker import CORRUPTIONS, FAULT_KINDS
 
 #: kinds aimed at one glove (the others act on the whole system)
-GLOVE_KINDS = (
-    "garbage",
-    "truncated",
-    "bad_checksum",
-    "byte_loss",
-    "digit_sub",
-    "letter_sub",
-    "impostor",
-    "stall_short",
-    "stall_long",
-    "unplug",
-    "mute",
-)
+GLOVE_KINDS = ("garbage", *CORRUPTIONS, "stall_short", "stall_long", "unplug", "mute")
 
 
 @dataclasses.dataclass(frozen=True)
