@@ -529,24 +529,50 @@ class HandModel:
             M[0, :, 2::4] *= -1.0
         M2 = np.einsum("...ijk,jku->...iu", M, _AB_TO_U)  # (2, 5, 24, 7, 9)
         self._M = np.ascontiguousarray(M2.reshape(10, 24, 63))  # (kind, finger) blocks
+        self._sparse_maps()
+
+    def _sparse_maps(self) -> None:
+        """The nonzero terms of ``M`` (about 950 of its 15120), in output order: output ``o``
+        (positions then quaternions, flat) is the sum over its terms ``k`` of
+        ``value[k] * t[phi[k]] * t[u[k]]`` with ``t = sin(G @ x)``; one gather for both
+        factors and one weighted bincount replace the products of all 630 features, the
+        (10, 24, 63) batched matmul over a matrix that is 94 % zeros and the gather of its
+        outputs (with the angle vector built as one list: 21 -> 19 us a frame)."""
+        values: list[float] = []
+        phi: list[int] = []
+        u: list[int] = []
+        rows: list[int] = []
+        for o, r in enumerate(_OUT_FLAT.tolist()):
+            block, i = divmod(r, 24)
+            for j in np.flatnonzero(self._M[block, i]).tolist():
+                values.append(float(self._M[block, i, j]))
+                phi.append(int(_PHI_AT[block * 63 + j]))
+                u.append(int(_U_AT[block * 63 + j]))
+                rows.append(o)
+        self._term_values = np.array(values)
+        self._term_factors = np.array(phi + u, dtype=np.intp)  # both factors, one gather
+        self._term_rows = np.array(rows, dtype=np.intp)
+        self._n_out = len(_OUT_FLAT)
 
     # the per-frame path ---------------------------------------------------------------------
     def pose(self, angles_deg: Any, ratios: Mapping[str, float] | None = None) -> Skeleton:
         """The 26 joints for 15 angles (degrees, ``JOINT_NAMES`` order) and the pattern ratios
         (name -> ratio, as in a pose message; None: the power-grasp preset)."""
+        angles = angles_deg if type(angles_deg) is list else np.asarray(angles_deg).tolist()
+        if len(angles) != 15:
+            raise ValueError(f"a pose has 15 angles (JOINT_NAMES order), got {len(angles)}")
         if ratios:
-            names = tuple(ratios)
-            G = self.angles_for(names)
-            x = np.empty(16 + len(names))
-            x[15:-1] = list(ratios.values())
+            G = self.angles_for(tuple(ratios))
+            x = angles + list(ratios.values())
         else:
             G = self.angles_for(())
-            x = np.empty(16)
-        x[:15] = angles_deg
-        x[-1] = 1.0
-        t = np.sin(G @ x)
-        F = t.take(_PHI_AT) * t.take(_U_AT)  # Phi x U, per kind and finger: (10 * 63,)
-        out = np.matmul(self._M, F.reshape(10, 63, 1)).reshape(-1).take(_OUT_FLAT)
+            x = angles.copy()
+        x.append(1.0)
+        t = np.sin(G @ np.array(x, dtype=np.float64))
+        f = t.take(self._term_factors).reshape(2, -1)
+        w = self._term_values * f[0]
+        w *= f[1]
+        out = np.bincount(self._term_rows, w, self._n_out)
         return Skeleton(out[:78].reshape(26, 3), out[78:].reshape(26, 4), self.radii)
 
 

@@ -294,3 +294,17 @@ def test_the_patterns_move_the_thumb() -> None:
         hand_skeleton(FIST, {"cylinder": 1.0}).positions,
         atol=1e-15,
     )
+
+
+@pytest.mark.parametrize("bad", [[10.0] * 14, [10.0] * 16, [], np.zeros((3, 5))])
+def test_a_pose_of_other_than_15_angles_is_refused(bad) -> None:
+    with pytest.raises(ValueError, match="15 angles"):
+        hand_skeleton(bad, {"power": 1.0})
+
+
+def test_an_array_of_angles_gives_the_lists_skeleton() -> None:
+    angles = np.linspace(0.0, 80.0, 15)
+    a = hand_skeleton(angles, None, 18.0)
+    b = hand_skeleton(angles.tolist(), None, 18.0)
+    assert np.allclose(a.positions, b.positions, atol=1e-12)
+    assert np.allclose(a.orientations, b.orientations, atol=1e-12)
