@@ -3,7 +3,9 @@
 Prints Markdown rows ``| benchmark | figure | target |`` (bench/run_all.py collects them).
 A fake VHand on a real pty (its own process), gloved on it, ``glovectl view`` (its own process)
 and, in this process, a WebSocket client (the ``websockets`` library) standing in for the
-browser page: it reads ``ws://127.0.0.1:<port>/ws`` as the page does and takes, for every
+browser page: it reads ``ws://127.0.0.1:<port>/ws?poses=latest`` as the page does (each
+glove's newest pose whenever the connection can take one), then ``/ws`` (every pose), and
+takes, for every
 ``pose`` message, the time it received it (CLOCK_MONOTONIC) minus the pose's ``t_mono_ns``
 (CLOCK_MONOTONIC of the read, same host). What a browser adds on top (its own WebSocket and
 JSON parse, then up to one display frame before drawing) is not in the figure. Also the split
@@ -30,7 +32,7 @@ from gloved.testing import percentile, serve_fake_vhand, start_fake_and_daemon, 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
-def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
+def measure(rate: float, seconds: float, tmp: pathlib.Path, query: str) -> dict[str, Any]:
     from websockets.sync.client import connect
 
     from gloved.testing import free_port
@@ -55,7 +57,7 @@ def measure(rate: float, seconds: float, tmp: pathlib.Path) -> dict[str, Any]:
         m = re.search(r"ws://127\.0\.0\.1:(\d+)/ws", line)
         if not m:
             raise RuntimeError(f"glovectl view did not start: {line!r}")
-        with connect(f"ws://127.0.0.1:{m.group(1)}/ws", max_size=1 << 22) as ws:
+        with connect(f"ws://127.0.0.1:{m.group(1)}/ws{query}", max_size=1 << 22) as ws:
             t_end = None
             deadline = time.monotonic() + 60
             while time.monotonic() < deadline:
@@ -102,16 +104,18 @@ def main() -> int:
     print("| benchmark | figure | target |")
     print("|---|---|---|")
     for rate in (float(r) for r in args.rates.split(",")):
-        with tempfile.TemporaryDirectory() as d:
-            r = measure(rate, args.seconds, pathlib.Path(d))
-        print(
-            f"| read → page (`glovectl view` WebSocket, a `websockets` client as the page), "
-            f"{rate:g} Hz, p50 / p99 (read → view's Zenoh receive p50 / p99) | "
-            f"{r['p50']:.2f} / {r['p99']:.2f} ms ({r['hop50']:.2f} / {r['hop99']:.2f} ms), "
-            f"{r['gaps']} of {r['n'] + r['gaps']} not delivered (load {r['load']:.1f}) "
-            f"| one display frame (16.7 ms) + the WebSocket hop |",
-            flush=True,
-        )
+        for query, what in (("?poses=latest", "the page's stream"), ("", "every pose")):
+            with tempfile.TemporaryDirectory() as d:
+                r = measure(rate, args.seconds, pathlib.Path(d), query)
+            print(
+                f"| read → page (`glovectl view` WebSocket `/ws{query}`, {what}; a "
+                f"`websockets` client as the page), {rate:g} Hz, p50 / p99 (read → view's "
+                f"Zenoh receive p50 / p99) | {r['p50']:.2f} / {r['p99']:.2f} ms "
+                f"({r['hop50']:.2f} / {r['hop99']:.2f} ms), {r['gaps']} of "
+                f"{r['n'] + r['gaps']} not delivered (load {r['load']:.1f}) "
+                f"| one display frame (16.7 ms) + the WebSocket hop |",
+                flush=True,
+            )
     return 0
 
 

@@ -7,17 +7,23 @@ Serves a page on ``http://127.0.0.1:<port>/`` that draws each glove's OpenXR han
 ratios, confidence, rate and latency beside it. The page (``gloved/web/``) is plain JavaScript
 on a canvas, no dependencies; it gets the hands over a WebSocket on the same port,
 ``ws://127.0.0.1:<port>/ws``, which any other client (a browser, Node, a script) may read too:
-its JSON messages are in docs/wire-contract.md ("Browser and WebSocket stream").
+its JSON messages are in docs/wire-contract.md ("Browser and WebSocket stream"). Two ways to
+read it: ``/ws`` passes on every pose in order; ``/ws?poses=latest`` (what the page asks for)
+sends each glove's newest pose whenever the connection can take one, so a reader that falls
+behind skips poses instead of drawing old ones.
 
 This process is one more Zenoh subscriber of gloved, like ``glovectl watch``: it subscribes to
 ``gloved/*/pose``, ``…/latency`` and ``…/status`` and computes the skeleton of every pose itself
 with :func:`gloved.estimator.skeleton.hand_skeleton` (the glove's hand and calibrated hand size
 come from its status), so the daemon's frame path does no extra work for a viewer.
 
-Threads: Zenoh's callbacks build each message (skeleton, JSON) and hand it to the asyncio loop
-of the WebSocket server (its own thread); every client has a bounded queue, and a client that
-does not keep up loses its oldest messages (it sees a gap in ``seq``), never slowing the others
-or the Zenoh callbacks.
+Threads: Zenoh's callbacks hand each message to the asyncio loop of the WebSocket server (its
+own thread). For ``/ws`` clients the callback builds every pose's message (skeleton, JSON) and
+each client has a bounded queue: one that does not keep up loses its oldest messages (a gap in
+``seq``). For ``?poses=latest`` clients the callback only keeps the newest pose of each glove
+and wakes the loop (at most one wake-up waiting at a time); the loop builds a pose's message
+when a client is ready to send it, once for all such clients. Neither kind of client slows the
+others or the Zenoh callbacks.
 """
 
 from __future__ import annotations
@@ -29,10 +35,14 @@ import http
 import importlib.resources
 import json
 import signal
+import socket
 import sys
 import threading
 import time
+import urllib.parse
+from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from typing import Any
 
 from gloved.cli import SECONDS, port_number
@@ -47,6 +57,15 @@ WS_PATH = "/ws"
 DEFAULT_PORT = 8765
 #: messages queued per client before the oldest are dropped (about 2 s of a 1 kHz glove)
 CLIENT_QUEUE = 2048
+#: the ``poses`` query values of ``/ws``: every pose in order, or each glove's newest
+POSE_MODES = ("all", "latest")
+#: status and latency messages queued per ``latest`` client (a few seconds of them)
+LATEST_QUEUE = 64
+#: the kernel send buffer of a ``latest`` connection (bytes): poses waiting in it cannot be
+#: replaced by newer ones, so it is kept to a few dozen messages
+LATEST_SNDBUF = 1 << 16
+#: gloves whose newest pose is kept for ``latest`` clients; poses of more are not kept
+MAX_GLOVES = 64
 #: the page's files, shipped in gloved/web/
 STATIC = {
     "/": ("index.html", "text/html; charset=utf-8"),
@@ -108,21 +127,55 @@ def encode(msg: dict[str, Any]) -> str:
     return json.dumps(msg, separators=(",", ":"), allow_nan=False)
 
 
+def pose_mode(query: str) -> str:
+    """The ``poses`` value of a ``/ws`` query string (``all`` when absent), or ValueError
+    naming what is allowed."""
+    try:
+        fields = urllib.parse.parse_qs(query, keep_blank_values=True, strict_parsing=bool(query),
+                                       max_num_fields=8)  # fmt: skip
+    except ValueError as err:
+        raise ValueError(f"bad query {query[:80]!r}: use /ws or /ws?poses=latest") from err
+    unknown = sorted(set(fields) - {"poses"})
+    if unknown:
+        raise ValueError(f"unknown query field {unknown[0][:40]!r}: the one field is poses")
+    values = fields.get("poses", ["all"])
+    if len(values) != 1 or values[0] not in POSE_MODES:
+        raise ValueError(f"poses must be one of {', '.join(POSE_MODES)}, got {values!r:.80}")
+    return values[0]
+
+
 # ----------------------------------------------------------------------------- the hub
+@dataclass(eq=False)
+class LatestClient:
+    """A ``?poses=latest`` connection: its status/latency messages and a wake-up event."""
+
+    wake: asyncio.Event = field(default_factory=asyncio.Event)
+    messages: deque[str] = field(default_factory=lambda: deque(maxlen=LATEST_QUEUE))
+    sent: dict[str, int] = field(default_factory=dict)  # glove -> seq of the last pose sent
+
+
 class Hub:
     """Fan-out from any thread to the WebSocket clients, on the server's asyncio loop; keeps
-    each glove's last status and latency for clients that connect later."""
+    each glove's last status and latency for clients that connect later, and its newest pose
+    for the ``latest`` clients."""
 
     def __init__(self) -> None:
         self.loop: asyncio.AbstractEventLoop | None = None
         self.clients: set[asyncio.Queue[str]] = set()
+        self.latest_clients: set[LatestClient] = set()
         self.last: dict[tuple[str, str], str] = {}  # (glove, type) -> message
         self.lock = threading.Lock()
         self.gloves: dict[str, tuple[str, float | None]] = {}  # glove -> (hand, h_size_cm)
+        # glove -> (pose payload, hand, h_size_cm, t_view_ns): the newest pose of each glove
+        self.newest: dict[str, tuple[dict[str, Any], str, float | None, int]] = {}
+        self._texts: dict[str, tuple[int, str]] = {}  # glove -> (seq, message), loop only
+        self._wake_pending = False
         self.sent = 0
         self.dropped = 0
 
     def publish(self, msg: dict[str, Any], keep: bool = False) -> None:
+        """Send ``msg`` to every client (a pose: to the ``/ws`` clients only, the ``latest``
+        ones take theirs from :meth:`poses_for`); ``keep``: also to clients that come later."""
         text = encode(msg)
         if keep:
             with self.lock:
@@ -130,15 +183,48 @@ class Hub:
         loop = self.loop
         if loop is not None:
             with contextlib.suppress(RuntimeError):  # the loop closed: shutting down
-                loop.call_soon_threadsafe(self._fanout, text)
+                loop.call_soon_threadsafe(self._fanout, text, msg["type"] != "pose")
 
-    def _fanout(self, text: str) -> None:
+    def _fanout(self, text: str, to_latest: bool) -> None:
         for q in self.clients:
             if q.full():
                 q.get_nowait()
                 self.dropped += 1
             q.put_nowait(text)
             self.sent += 1
+        if to_latest:
+            for c in self.latest_clients:
+                c.messages.append(text)
+                c.wake.set()
+
+    def _wake_latest(self) -> None:
+        with self.lock:
+            self._wake_pending = False
+        for c in self.latest_clients:
+            c.wake.set()
+
+    def poses_for(self, client: LatestClient) -> list[str]:
+        """(On the loop.) The newest pose message of every glove that ``client`` has not been
+        sent yet; each message is built once, whoever asks for it first."""
+        with self.lock:
+            newest = list(self.newest.items())
+        out = []
+        for glove, (pose, hand, h_size, t_view) in newest:
+            seq = pose["seq"]
+            if client.sent.get(glove) == seq:
+                continue
+            cached = self._texts.get(glove)
+            if cached is None or cached[0] != seq:
+                try:
+                    cached = (seq, encode(pose_message(pose, hand, h_size, t_view)))
+                except (ValueError, KeyError, TypeError) as err:  # a malformed payload
+                    print(f"glovectl view: skipped a message: {err}", file=sys.stderr)
+                    client.sent[glove] = seq
+                    continue
+                self._texts[glove] = cached
+            client.sent[glove] = seq
+            out.append(cached[1])
+        return out
 
     # Zenoh callbacks --------------------------------------------------------------------
     def on_status(self, status: dict[str, Any]) -> None:
@@ -152,9 +238,22 @@ class Hub:
 
     def on_pose(self, pose: dict[str, Any]) -> None:
         t_view = time.monotonic_ns()
+        glove, seq = pose["glove"], pose["seq"]
+        if not isinstance(glove, str) or not isinstance(seq, int):
+            raise TypeError(f"a pose needs a glove id and an integer seq, got {glove!r}, {seq!r}")
         with self.lock:
-            hand, h_size = self.gloves.get(pose["glove"], ("unknown", None))
-        self.publish(pose_message(pose, hand, h_size, t_view))
+            hand, h_size = self.gloves.get(glove, ("unknown", None))
+            if glove in self.newest or len(self.newest) < MAX_GLOVES:
+                self.newest[glove] = (pose, hand, h_size, t_view)
+            wake = bool(self.latest_clients) and not self._wake_pending
+            if wake:
+                self._wake_pending = True
+        if self.clients:
+            self.publish(pose_message(pose, hand, h_size, t_view))
+        loop = self.loop
+        if wake and loop is not None:
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(self._wake_latest)
 
 
 def _subscriber(handler: Callable[[dict[str, Any]], None]) -> Callable[[Any], None]:
@@ -226,8 +325,12 @@ class ViewServer:
         from websockets.datastructures import Headers
         from websockets.http11 import Response
 
-        path = request.path.split("?", 1)[0]
+        path, _, query = request.path.partition("?")
         if path == WS_PATH:
+            try:
+                pose_mode(query)
+            except ValueError as err:
+                return connection.respond(http.HTTPStatus.BAD_REQUEST, f"{err}\n")
             return None  # the WebSocket handshake goes on
         if path in self.files:
             body, ctype = self.files[path]
@@ -246,22 +349,51 @@ class ViewServer:
     async def _client(self, ws: Any) -> None:
         from websockets.exceptions import ConnectionClosed
 
-        q: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
+        latest = pose_mode(ws.request.path.partition("?")[2]) == "latest"
         await ws.send(encode(hello_message()))
         with self.hub.lock:
             backlog = list(self.hub.last.values())
         for text in backlog:
             await ws.send(text)
-        self.hub.clients.add(q)
+        # the sender waits for messages, the reader notices the close: whichever ends first
+        # (a closed connection, either way) ends the other, so nothing waits on a gone client
         reader = asyncio.ensure_future(self._drain(ws))
+        sender = asyncio.ensure_future(self._send_latest(ws) if latest else self._send_all(ws))
+        try:
+            await asyncio.wait({reader, sender}, return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            for task in (reader, sender):
+                task.cancel()
+            with contextlib.suppress(ConnectionClosed, asyncio.CancelledError):
+                await sender
+
+    async def _send_all(self, ws: Any) -> None:
+        q: asyncio.Queue[str] = asyncio.Queue(CLIENT_QUEUE)
+        self.hub.clients.add(q)
         try:
             while True:
                 await ws.send(await q.get())
-        except ConnectionClosed:
-            pass
         finally:
             self.hub.clients.discard(q)
-            reader.cancel()
+
+    async def _send_latest(self, ws: Any) -> None:
+        sock = ws.transport.get_extra_info("socket")
+        if sock is not None:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, LATEST_SNDBUF)
+        client = LatestClient()
+        client.wake.set()  # the newest poses known, at once
+        self.hub.latest_clients.add(client)
+        try:
+            while True:
+                await client.wake.wait()
+                client.wake.clear()
+                while client.messages:
+                    await ws.send(client.messages.popleft())
+                for text in self.hub.poses_for(client):
+                    await ws.send(text)
+        finally:
+            self.hub.latest_clients.discard(client)
 
     @staticmethod
     async def _drain(ws: Any) -> None:

@@ -27,7 +27,7 @@
   const conn = document.getElementById("conn");
 
   function connect() {
-    const ws = new WebSocket(`ws://${location.host}/ws`);
+    const ws = new WebSocket(`ws://${location.host}/ws?poses=latest`);
     ws.onopen = () => { state.connected = true; conn.textContent = "connected"; };
     ws.onclose = () => {
       state.connected = false;
