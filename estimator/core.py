@@ -195,6 +195,37 @@ def chi2_sf(x: float, k: int) -> float:
     return min(1.0, max(0.0, total))
 
 
+def chi2_sf_of(k: int) -> Callable[[float], float]:
+    """:func:`chi2_sf` for one ``k`` as a closure with its series unrolled (k <= 6 covers a
+    glove's five sensors; other k fall back to :func:`chi2_sf`): the per-frame path's
+    confidence at about half the price."""
+    exp, erfc, sqrt = math.exp, math.erfc, math.sqrt
+    root = math.sqrt(2.0 / math.pi)
+    # (even k) exp(-x/2) * poly(x);  (odd k) erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2) * poly(x)
+    even = {2: (1.0,), 4: (1.0, 0.5), 6: (1.0, 0.5, 0.125)}
+    odd = {1: (), 3: (1.0,), 5: (1.0, 1.0 / 3.0)}
+    if k in even:
+        c0, c1, c2 = (*even[k], 0.0, 0.0)[:3]
+
+        def sf_even(x: float) -> float:
+            if x <= 0.0:
+                return 1.0
+            return min(1.0, exp(-0.5 * x) * (c0 + x * (c1 + x * c2)))
+
+        return sf_even
+    if k in odd:
+        d0, d1 = (*odd[k], 0.0, 0.0)[:2]
+
+        def sf_odd(x: float) -> float:
+            if x <= 0.0:
+                return 1.0
+            tail = root * sqrt(x) * exp(-0.5 * x) * (d0 + x * d1)
+            return min(1.0, max(0.0, erfc(sqrt(0.5 * x)) + tail))
+
+        return sf_odd
+    return lambda x: chi2_sf(x, k)
+
+
 def confidence_from_distance(d_min: FloatArray, rank: NDArray[np.int64] | int) -> FloatArray:
     """Vectorised chi2.sf(d_min, rank) in [0, 1] (see module docstring)."""
     import scipy.special  # here, not at import: it costs a process 23 MB, and the daemon's
@@ -290,7 +321,8 @@ def frame_path(
     g0, g1, g2, g3, g4 = gain if gain is not None else (1.0,) * 5
     scaled = gain is not None
     keep = 1.0 - smoothing
-    rank0 = ranks[0]
+    chi2_top = chi2_sf_of(ranks[0])  # the rank when d_min_is_top: every point's
+    inv_scale = 1.0 / confidence_scale
     state: list[list[float] | None] = [None]  # the smoothing's previous ratios
 
     def features(raw: Any) -> None:
@@ -343,13 +375,8 @@ def frame_path(
                 m = max(row)
                 lp.append(m + log(sum(exp(v - m) for v in row) / N))
         top = max(lp)
-        r = []
-        total = 0.0
-        for v in lp:
-            v = exp(v - top)
-            r.append(v)
-            total += v
-        inv = 1.0 / total
+        r = [exp(v - top) for v in lp]
+        inv = 1.0 / sum(r)
         prev = state[0]
         if smoothing <= 0.0:
             r = [v * inv for v in r]  # eq 6
@@ -361,11 +388,10 @@ def frame_path(
         dot(M_th, F, th)  # every pattern's angles, (P*15,)
         dot(r_arr, th_pj, angles)  # eq 7
         if d_min_is_top:
-            d_min, rank = -2.0 * top, rank0
-        else:
-            k = int(ll.argmax())
-            d_min, rank = -2.0 * (float(ll[k]) - consts[k]), ranks[k]
-        return result(angles.tolist(), r, chi2(d_min / confidence_scale, rank))
+            return result(angles.tolist(), r, chi2_top(-2.0 * top * inv_scale))
+        k = int(ll.argmax())
+        d_min = -2.0 * (float(ll[k]) - consts[k])
+        return result(angles.tolist(), r, chi2(d_min * inv_scale, ranks[k]))
 
     def reset() -> None:
         state[0] = None

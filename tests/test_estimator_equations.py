@@ -174,6 +174,14 @@ def test_confidence_is_chi2_survival_of_best_distance():
         assert core.chi2_sf(x, k) == pytest.approx(scipy.stats.chi2.sf(x, k), rel=1e-10, abs=1e-300)
 
 
+@pytest.mark.parametrize("k", range(1, 9))
+def test_the_unrolled_confidence_is_the_chi2_survival(k: int) -> None:
+    sf = core.chi2_sf_of(k)
+    for x in (-3.0, 0.0, 1e-12, 0.01, 0.7, 4.35, 20.5, 150.0, 1e4):
+        want = 1.0 if x <= 0 else scipy.stats.chi2.sf(x, k)
+        assert sf(x) == pytest.approx(want, rel=1e-10, abs=1e-300), (k, x)
+
+
 def test_normalised_likelihood_adds_the_gaussian_normaliser():
     # two patterns at the same place, one broad: the paper's eq 4 prefers the broad one,
     # a true density prefers the narrow one near the mean
