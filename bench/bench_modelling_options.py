@@ -3,7 +3,9 @@ thumb CMC comes from all five sensors (the model's ``extra_coef``), against the 
 options (no ``extra_coef``). The options only rewrite coefficients, so the estimator's matrix keeps
 its shape and a frame should cost the same.
 
-Models: 4 patterns x 50 points, one pooled person, fitted on the generator (never real data).
+``estimate_plain`` (the daemon's per-frame path, the target) and ``estimate`` (the same, as
+numpy arrays, for library users). Models: 4 patterns x 50 points, one pooled person, fitted
+on the generator (never real data).
 Prints Markdown rows ``| benchmark | figure | target |``; run
 ``.venv/bin/python bench/bench_modelling_options.py``.
 """
@@ -18,6 +20,8 @@ import dataclasses
 import gc
 import statistics
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -29,19 +33,23 @@ PATTERNS = ["Standard", "Tripod", "Lateral Contact", "Parallel Ext"]
 TARGET_US = 15.0
 
 
-def median_us(est: Estimator, frames: list[list[float]]) -> float:
+def median_us(fn: Callable[[Any], object], frames: list[tuple[float, ...]]) -> float:
+    """Median of one call of ``fn`` (µs), the best of 3 runs over ``frames``."""
     for f in frames[:300]:
-        est.estimate(f)
-    gc.disable()
-    try:
-        times = []
-        for f in frames:
-            t0 = time.perf_counter_ns()
-            est.estimate(f)
-            times.append(time.perf_counter_ns() - t0)
-    finally:
-        gc.enable()
-    return statistics.median(times) / 1000.0
+        fn(f)
+    best = float("inf")
+    for _ in range(3):
+        gc.disable()
+        try:
+            times = []
+            for f in frames:
+                t0 = time.perf_counter_ns()
+                fn(f)
+                times.append(time.perf_counter_ns() - t0)
+        finally:
+            gc.enable()
+        best = min(best, statistics.median(times) / 1000.0)
+    return best
 
 
 def main() -> None:
@@ -49,16 +57,23 @@ def main() -> None:
         recs = [dataclasses.replace(tr, person="pooled", hand_size_cm=None)
                 for tr in g.generate(glove, PATTERNS, n_reps=3, rate_hz=30.0)]  # fmt: skip
         S = np.concatenate([tr.sensors for tr in recs])[:3000]
-        frames = [[float(v) for v in row] for row in S]
+        frames = [tuple(float(v) for v in row) for row in S]  # as drivers give Frame.raw
         for label, options in (
             ("shared improved", FitOptions.improved()),
             ("--improved (CMC from all five)", FitOptions.improved(glove)),
         ):
             model = fit_recordings(recs, glove, options)
             est = Estimator.from_model(model)
+            load = os.getloadavg()[0]
             print(
-                f"| estimate() {glove} {label}, P=4 N=50 | {median_us(est, frames):.1f} µs "
-                f"median | ≤ {TARGET_US:g} µs |"
+                f"| estimate_plain() (the daemon's per-frame path) {glove} {label}, P=4 N=50 | "
+                f"{median_us(est.estimate_plain, frames):.1f} µs median (load {load:.1f}) | "
+                f"≤ {TARGET_US:g} µs |"
+            )
+            print(
+                f"| estimate() (the same as numpy arrays) {glove} {label}, P=4 N=50 | "
+                f"{median_us(est.estimate, frames):.1f} µs median | - |",
+                flush=True,
             )
 
 
