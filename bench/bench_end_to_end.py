@@ -31,9 +31,11 @@ Also, in this process: the frame path's wire step alone, ``wire.pose(...)`` buil
 estimate's plain lists and packed by a reader's packer (``wire.packer()``), per frame.
 
 Prints Markdown rows ``| benchmark | figure | target |`` (collected by bench/run_all.py).
-Targets (printed beside the figures): quiet 100 Hz p50 ≤ 0.30 ms, p99 ≤ 0.8 ms; loaded
-p99 ≤ 1.0 ms; 1 kHz no loss; the daemon within 1.1× of the reference reader's latency and 1.5×
-of its CPU; ≤ 2 % of one core per glove at 100 Hz, ≤ 10 % at 1 kHz; ≤ 50 MB resident.
+Targets (printed beside the figures): quiet 100 Hz p50 ≤ 0.30 ms, p99 ≤ 0.8 ms (fake byte →
+subscriber); loaded p99 ≤ 1.0 ms (read → subscriber, as the issue states it: the driver's read
+to the subscriber's callback, without the kernel's tty delivery before the read); 1 kHz no
+loss; the daemon within 1.1× of the reference reader's latency and 1.5× of its CPU; ≤ 2 % of
+one core per glove at 100 Hz, ≤ 10 % at 1 kHz; ≤ 50 MB resident.
 """
 
 from __future__ import annotations
@@ -321,6 +323,7 @@ def _measure(
     seg_read = sorted(p["t_mono_ns"] - sent[p["device_seq"]] for _, p in matched)
     seg_daemon = sorted(p["t_pub_ns"] - p["t_mono_ns"] for _, p in matched)
     seg_zenoh = sorted(t - p["t_pub_ns"] for t, p in matched)
+    read_sub = sorted(t - p["t_mono_ns"] for t, p in matched)  # the issue's loaded figure
     dev = [p["device_seq"] for _, p in window]
     missing = (dev[-1] - dev[0] + 1 - len(set(dev))) if dev else 0
     out_of_order = sum(1 for a, b in itertools.pairwise(dev) if b <= a)
@@ -329,6 +332,7 @@ def _measure(
         "frames": len(window),
         "lat": lat,
         "segs": (seg_read, seg_daemon, seg_zenoh),
+        "read_sub": read_sub,
         "missing": missing,
         "out_of_order": out_of_order,
         "cpu_pct": 100 * (cpu1 - cpu0) / (t1 - t0),
@@ -384,6 +388,7 @@ def pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Runs of one setting as one: frames pooled for the percentiles, CPU and load averaged."""
     lat = sorted(x for r in runs for x in r["lat"])
     segs = [sorted(x for r in runs for x in r["segs"][i]) for i in range(3)]
+    read_sub = sorted(x for r in runs for x in r["read_sub"])
     n = len(runs)
     return {
         "frames": sum(r["frames"] for r in runs),
@@ -395,6 +400,8 @@ def pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "out_of_order": sum(r["out_of_order"] for r in runs),
         "cpu_pct": sum(r["cpu_pct"] for r in runs) / n,
         "rss_mb": max(r["rss_mb"] for r in runs),
+        "read_sub_p50_ms": pct(read_sub, 0.5),
+        "read_sub_p99_ms": pct(read_sub, 0.99),
         "seg_p50_ms": tuple(pct(x, 0.5) for x in segs),
         "seg_p99_ms": tuple(pct(x, 0.99) for x in segs),
         "load": sum(r["load"] for r in runs) / n,
@@ -505,15 +512,17 @@ def main() -> int:
     print("| benchmark | figure | target |")
     print("|---|---|---|")
     for label, r in res.items():
-        target = (
-            "≤ 0.30 / 0.8 ms"
-            if label == "100 Hz"
-            else ("p99 ≤ 1.0 ms" if "loaded" in label and "reference" not in label else "-")
-        )
+        target = "≤ 0.30 / 0.8 ms" if label == "100 Hz" else "-"
         print(
             f"| end to end {label}: fake byte → subscriber, p50 / p99 / max ({r['frames']} "
             f"frames in {r['runs']} runs; load {r['load']:.1f}) | {r['p50_ms']:.3f} / "
             f"{r['p99_ms']:.3f} / {r['max_ms']:.2f} ms | {target} |"
+        )
+        loaded_target = "p99 ≤ 1.0 ms" if "loaded" in label and "reference" not in label else "-"
+        print(
+            f"| end to end {label}: read → subscriber in another process, p50 / p99 (load "
+            f"{r['load']:.1f}) | {r['read_sub_p50_ms']:.3f} / {r['read_sub_p99_ms']:.3f} ms | "
+            f"{loaded_target} |"
         )
         print(
             f"| end to end {label}: frames lost / out of order, rate (load {r['load']:.1f}) | "
