@@ -60,3 +60,30 @@ def test_measured_bound_on_people_not_in_training(real_data_dir):
     assert mean("5dt-ultra", "improved") < mean("5dt-ultra", "baseline") - 0.2
     # the paper's path stays far behind on these recordings (eq 1 against this DIP)
     assert mean("dg5-vhand", "paper") > mean("dg5-vhand", "improved") + 4.0
+
+
+@pytest.mark.realdata
+def test_the_oracle_maps_of_the_model_glove_itself_change_nothing(real_data_dir):
+    """heldout --oracle: a person read through the model's own glove is carried onto it by the
+    identity, so the fitted line and cubic maps score what the glove's own readings score; a
+    glove unlike the model is carried onto it no better by a line than by a cubic."""
+    from gloved.modelling.build_models import build_model
+    from gloved.modelling.convert import GLOVE_RATE_HZ, play_through, read_west_hogan, ritual_trials
+    from gloved.modelling.heldout import oracle_errors
+    from gloved.modelling.sensors import make_unit
+
+    glove = "dg5-vhand"
+    model = build_model(glove, real_data_dir, (1, 2, 3))
+    motion = read_west_hogan(real_data_dir / "subject4.csv", GLOVE_RATE_HZ[glove])[:6]
+    same = make_unit(glove, 0)
+    test = play_through(motion, same, 1)
+    trials = ritual_trials(same, "subject4", seed=4) + test
+    e = oracle_errors(model, trials, test, test)
+    assert e["line map"] == pytest.approx(e["model glove"], abs=0.05)
+    assert e["cubic map"] == pytest.approx(e["model glove"], abs=0.05)
+    other = make_unit(glove, 1, shape="other")
+    test = play_through(motion, other, 1)
+    e = oracle_errors(model, ritual_trials(other, "subject4", seed=4) + test, test,
+                      play_through(motion, same, 1))  # fmt: skip
+    assert e["cubic map"] <= e["line map"] + 0.05
+    assert e["model glove"] < e["line map"]
