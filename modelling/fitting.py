@@ -53,7 +53,7 @@ PERSONS = ("pooled", "size-proxy")
 #: project keeps subjects 5-7 out as its held-out test), 0.05 degree threshold
 #: (``python -m gloved.modelling.select``; docs/modelling.md)
 IMPROVED_BY_GLOVE: dict[str, dict[str, object]] = {
-    "5dt-ultra": {"cross_five": 3.0, "guard": 0.1},
+    "5dt-ultra": {"cross_five": 3.0, "guard": 0.1, "constant": ("little_dip",)},
     "dg5-vhand": {"unseen_all_five": 0.3, "hold": 1.0, "constant": ("thumb_ip",)},
 }
 
@@ -107,10 +107,10 @@ class FitOptions:
     def improved(cls, glove_type: str | None = None, **changes: object) -> FitOptions:
         """The measured best of the options (docs/modelling.md): fitted DIP on the estimated
         PIP, other patterns' samples borrowed at weight 2, thumb CMC by its median; for a glove
-        in :data:`IMPROVED_BY_GLOVE` also its extra options (5DT: the cross-finger correction
-        and the guard; DG5 VHand: thumb CMC from all five sensors, the hold, and the thumb IP
-        held at its training mean). Chosen by leave-one-subject-out on West & Hogan subjects
-        1-4 (:mod:`gloved.modelling.select`)."""
+        in :data:`IMPROVED_BY_GLOVE` also its extra options (5DT: the cross-finger correction,
+        the guard and the little finger's DIP held at its training mean; DG5 VHand: thumb CMC
+        from all five sensors, the hold, and the thumb IP held at its training mean). Chosen
+        by leave-one-subject-out on West & Hogan subjects 1-4 (:mod:`gloved.modelling.select`)."""
         base = cls(dip_mode="fitted", borrow=2.0, unseen_median=True, dip_on_estimate=True)
         extra = IMPROVED_BY_GLOVE.get(glove_type or "", {})
         return dataclasses.replace(base, **{**extra, **changes})  # type: ignore[arg-type]
@@ -190,7 +190,8 @@ class FitOptions:
             "--improved",
             action="store_true",
             help="kept for old scripts: the default now (--dip fitted --borrow 2 "
-            "--unseen-median --dip-on-estimate, plus --cross-five 3 --guard 0.1 (5DT), "
+            "--unseen-median --dip-on-estimate, plus --cross-five 3 --guard 0.1 "
+            "--constant little_dip (5DT), "
             "--unseen-all-five 0.3 --hold 1 --constant thumb_ip (DG5))",
         )
         group.add_argument(
