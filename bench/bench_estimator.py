@@ -20,6 +20,7 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import gc
+import math
 import pathlib
 import statistics
 import sys
@@ -158,9 +159,44 @@ def shipped() -> None:
         )
 
 
+def wake_floor(calls: int = 400, idle_s: float = 0.01) -> None:
+    """Rows for what any code pays on this machine after ``idle_s`` asleep, the estimate's
+    floor: the same few steps warm and right after the sleep (the CPU's caches, TLB and branch
+    history gone to other work or to the idle state), median of ``calls`` each."""
+    ll = np.zeros(250)
+    M = np.random.default_rng(0).normal(size=(250, 21))
+    F = np.ones(21)
+    exp = math.exp
+    clock = time.perf_counter_ns
+    steps = {
+        "two clock reads": lambda: None,
+        "five math.exp": lambda: (exp(0.1), exp(0.2), exp(0.3), exp(0.4), exp(0.5)),
+        "one np.dot (250x21 matrix, vector, out=)": lambda: np.dot(M, F, ll),
+    }
+    for name, fn in steps.items():
+        warm, cold = [], []
+        for _ in range(calls):
+            t0 = clock()
+            fn()
+            warm.append(clock() - t0)
+        for _ in range(calls):
+            time.sleep(idle_s)
+            t0 = clock()
+            fn()
+            cold.append(clock() - t0)
+        load = os.getloadavg()[0]
+        print(
+            f"| wake penalty of this machine: {name}, warm / after {idle_s * 1e3:g} ms asleep, "
+            f"median (load {load:.1f}) | {statistics.median(warm) / 1e3:.2f} / "
+            f"{statistics.median(cold) / 1e3:.1f} µs | - |",
+            flush=True,
+        )
+
+
 def main() -> int:
     print("| benchmark | figure | target |")
     print("|---|---|---|")
+    wake_floor()
     shipped()
     rows = []
     for mode in ("two-joint", "pip-only"):
