@@ -7,6 +7,7 @@ Exit codes: 0 after SIGTERM/SIGINT (clean stop), 2 for a bad command line or con
 from __future__ import annotations
 
 import argparse
+import ctypes
 import logging
 import os
 import signal
@@ -23,6 +24,11 @@ if TYPE_CHECKING:
     from gloved.drivers.base import PortSpec
 
 log = logging.getLogger("gloved")
+
+#: glibc's mallopt parameter numbers (malloc.h) and the value gloved pins both at: glibc's own
+#: starting value, 128 KiB (mallopt(3))
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+MALLOC_THRESHOLD_BYTES = 128 * 1024
 
 
 class _Parser(argparse.ArgumentParser):
@@ -131,9 +137,36 @@ def setup_logging(level: str) -> None:
     root.propagate = False
 
 
+def pin_malloc_thresholds() -> bool:
+    """Keep glibc's mmap and trim thresholds at 128 KiB for the daemon's life; True if done.
+
+    glibc raises both the first time a large block it had mapped is freed: the mmap threshold to
+    that block's size, the trim threshold to twice it (mallopt(3), M_MMAP_THRESHOLD). In gloved
+    the first such block is the 1 MiB query a client may send, which Zenoh reassembles before
+    the queryable refuses it; from then on every buffer under 1 MiB (a 256 KiB msgpack packer
+    per glove connection, Zenoh's reassembly of the next large message, the 1 MiB read of a
+    reloaded config) came from a thread's arena, which returned nothing under 2 MiB of free
+    top. Setting the thresholds turns that adjustment off (mallopt(3)): such buffers are mapped
+    and unmapped again (docs/daemon.md, Memory). Left alone where the environment sets either
+    (``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``) or the C library has no mallopt.
+    """
+    if "MALLOC_MMAP_THRESHOLD_" in os.environ or "MALLOC_TRIM_THRESHOLD_" in os.environ:
+        return False
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return False
+    mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
+    return bool(
+        mallopt(_M_MMAP_THRESHOLD, MALLOC_THRESHOLD_BYTES)
+        and mallopt(_M_TRIM_THRESHOLD, MALLOC_THRESHOLD_BYTES)
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     # the frame path's matvecs are far below OpenBLAS's threading threshold: no idle pool
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    pin_malloc_thresholds()
     args = build_parser().parse_args(argv)
     try:
         cfg, specs = build_config(args)

@@ -249,3 +249,48 @@ def test_zenoh_shared_memory_is_off_unless_a_zenoh_config_file_turns_it_on(
     cfg.values["zenoh"]["config_file"] = str(own)
     conf = config.zenoh_config(cfg)
     assert json.loads(conf.get_json("transport/shared_memory/enabled")) is True
+
+
+_MALLOC_PROBE = """
+import ctypes, sys
+from gloved.daemon import main
+pinned = main.pin_malloc_thresholds() if sys.argv[1] == "pin" else False
+libc = ctypes.CDLL(None)
+libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
+def rss_kb():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+libc.free(libc.malloc(1 << 20))  # a freed 1 MiB mapping: glibc would raise its thresholds
+before = rss_kb()
+block = libc.malloc(512 << 10)
+ctypes.memset(block, 1, 512 << 10)
+libc.free(block)
+print(pinned, rss_kb() - before)
+"""
+
+
+@pytest.mark.skipif(not pathlib.Path("/proc/self/status").exists(), reason="needs /proc")
+def test_freed_buffers_go_back_to_the_system_after_a_large_query(tmp_path: pathlib.Path) -> None:
+    """After the first 1 MiB block (a large query) is freed, a 512 KiB buffer the daemon frees
+    no longer stays resident (daemon/main.py pin_malloc_thresholds); a threshold the user set
+    in the environment is left alone."""
+    import subprocess
+    import sys
+
+    def probe(mode: str, env: dict[str, str]) -> tuple[str, int]:
+        out = subprocess.run(
+            [sys.executable, "-c", _MALLOC_PROBE, mode],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, **env},
+        ).stdout.split()
+        return out[0], int(out[1])
+
+    pinned, kept_kb = probe("pin", {})
+    if pinned != "True":
+        pytest.skip("not glibc: no mallopt")
+    assert kept_kb < 128
+    assert probe("pin", {"MALLOC_MMAP_THRESHOLD_": "65536"})[0] == "False"
