@@ -40,7 +40,8 @@ class ModelCache:
 
     def __init__(self, model_dir: str = "") -> None:
         self.model_dir = pathlib.Path(model_dir).expanduser() if model_dir else None
-        self._models: dict[str, Model] = {}
+        #: glove type -> (file, its identity when loaded, model)
+        self._models: dict[str, tuple[pathlib.Path, tuple[int, ...] | None, Model]] = {}
         self._lock = threading.Lock()
 
     def path(self, glove_type: str) -> pathlib.Path:
@@ -52,8 +53,8 @@ class ModelCache:
 
     def get(self, glove_type: str) -> Model:
         with self._lock:
-            model = self._models.get(glove_type)
-            if model is None:
+            entry = self._models.get(glove_type)
+            if entry is None:
                 path = self.path(glove_type)
                 if not path.exists():
                     raise ValueError(
@@ -61,13 +62,41 @@ class ModelCache:
                         "`make models` (shipped defaults) or `glovectl fit` and set "
                         "[daemon] model_dir"
                     )
-                model = Model.load(path, glove_type=glove_type)
-                self._models[glove_type] = model
-            return model
+                ident = _file_identity(path)
+                entry = self._models[glove_type] = (
+                    path,
+                    ident,
+                    Model.load(path, glove_type=glove_type),
+                )
+            return entry[2]
+
+    def reloaded(self, model_dir: str) -> ModelCache:
+        """The cache of a reloaded configuration: a model already loaded is kept when the same
+        file, unchanged, would be loaded again; any other loads afresh on first use.
+
+        A reload that changes no model must not rebuild the estimators: a new model object made
+        every reader build its estimator again at its next connection, about 0.4 MB of fresh
+        heap per glove each time (docs/daemon.md, Memory)."""
+        new = ModelCache(model_dir)
+        with self._lock:
+            for glove_type, (path, ident, model) in self._models.items():
+                unchanged = ident is not None and _file_identity(path) == ident
+                if unchanged and new.path(glove_type) == path:
+                    new._models[glove_type] = (path, ident, model)
+        return new
 
     def clear(self) -> None:
         with self._lock:
             self._models.clear()
+
+
+def _file_identity(path: pathlib.Path) -> tuple[int, ...] | None:
+    """Device, inode, size and modification time of ``path`` (None if it cannot be read)."""
+    try:
+        st = path.stat()
+    except OSError:
+        return None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
 
 
 #: the published ratios' smoothing over frames (the estimator's ``ratio_smoothing``): 0.5 keeps

@@ -326,7 +326,7 @@ class Supervisor:
                     ch.profile_stale = True
         logging.getLogger("gloved").setLevel(new_cfg["daemon"]["log_level"].upper())
         self._store = ProfileStore(new_cfg.profile_dir)
-        self.models = hand.ModelCache(new_cfg["daemon"].get("model_dir", ""))
+        self.models = self.models.reloaded(new_cfg["daemon"].get("model_dir", ""))
         for w in self.workers.values():
             w.cfg = new_cfg
             w.models = self.models

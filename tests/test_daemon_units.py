@@ -294,3 +294,23 @@ def test_freed_buffers_go_back_to_the_system_after_a_large_query(tmp_path: pathl
         pytest.skip("not glibc: no mallopt")
     assert kept_kb < 128
     assert probe("pin", {"MALLOC_MMAP_THRESHOLD_": "65536"})[0] == "False"
+
+
+def test_a_reload_keeps_the_models_whose_files_did_not_change(tmp_path: pathlib.Path) -> None:
+    """After SIGHUP a reader's next connection gets the same Model object when its file did not
+    change (so its estimator is not rebuilt: docs/daemon.md, Memory), and the new one when the
+    file was rewritten or another model_dir names another file."""
+    from daemon_helpers import make_test_model
+
+    from gloved.daemon import hand
+
+    path = make_test_model(tmp_path / "a")
+    cache = hand.ModelCache(str(tmp_path / "a"))
+    model = cache.get("dg5-vhand")
+    again = cache.reloaded(str(tmp_path / "a"))
+    assert again.get("dg5-vhand") is model
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # `glovectl fit` wrote it
+    assert again.reloaded(str(tmp_path / "a")).get("dg5-vhand") is not model
+    other = make_test_model(tmp_path / "b")
+    assert cache.reloaded(str(other.parent)).get("dg5-vhand") is not model
