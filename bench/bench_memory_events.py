@@ -13,10 +13,12 @@ and a quiet stretch, it
    until that glove's poses flow again, and ``--settle`` more;
 3. stalls a glove for 1.5 s ``--stalls`` times (past the 1 s stall timeout: the daemon reopens
    the port), likewise;
+4. sends SIGHUP (the configuration reloaded, unchanged) ``--reloads`` times, each followed by
+   a replug of every glove (each reader's next connection after a reload);
 
 and samples the daemon's ``VmRSS`` after each event. Growth is printed per event for the first
 ``--first`` events of each kind and for the rest (does it flatten?), and over a quiet stretch
-as long as the first events, for comparison. About 2.5 minutes.
+as long as the first events, for comparison. About 3 minutes.
 
     python bench/bench_memory_events.py [--restarts 8] [--replugs 12] [--stalls 12]
         [--env MALLOC_ARENA_MAX=2] [--daemon-cmd "python my_daemon.py"] [--label TEXT]
@@ -192,6 +194,12 @@ def main() -> int:
         action="store_false",
         help="skip the 1 MiB query sent before the warm-up (as the soak's first bad_query)",
     )
+    ap.add_argument(
+        "--reloads", type=int, default=6, help="SIGHUPs, each then every glove replugged"
+    )
+    ap.add_argument(
+        "--stall-s", type=float, default=1.5, help="seconds each stall lasts (default 1.5)"
+    )
     ap.add_argument("--first", type=int, default=4, help="events counted as 'first' (default 4)")
     ap.add_argument(
         "--protocols",
@@ -261,12 +269,24 @@ def main() -> int:
             for i in range(args.stalls):
                 # past the 1 s stall timeout: the daemon reopens the port
                 fake = fakes[i % len(fakes)]
-                fake.send("stall 1.5")
-                time.sleep(1.5)
+                fake.send(f"stall {args.stall_s:g}")
+                time.sleep(args.stall_s)
                 back = poses.wait_flowing(glove=fake.protocol)
                 time.sleep(args.settle)
                 stalls.append(rss_kb(pid))
                 say(f"stall {i + 1}: poses back in {back:.2f} s, RSS {stalls[-1]} kB")
+            reloads = [rss_kb(pid)]
+            for i in range(args.reloads):
+                daemon.send_signal(signal.SIGHUP)  # the configuration reloaded, unchanged
+                time.sleep(1.0)
+                for fake in fakes:  # each reader's next connection after the reload
+                    fake.send("unplug")
+                    time.sleep(0.3)
+                    fake.send("replug")
+                    poses.wait_flowing(glove=fake.protocol)
+                time.sleep(args.settle)
+                reloads.append(rss_kb(pid))
+                say(f"reload + replugs {i + 1}: RSS {reloads[-1]} kB")
             if daemon.poll() is not None:
                 raise RuntimeError(f"the daemon exited with code {daemon.returncode}")
         finally:
@@ -286,6 +306,7 @@ def main() -> int:
     say(f"per router restart (kB): {growth(restarts)}")
     say(f"per replug (kB): {growth(replugs)}")
     say(f"per stall (kB): {growth(stalls)}")
+    say(f"per reload + replugs (kB): {growth(reloads)}")
     say(f"quiet, per 4 s (kB): {growth(quiet)}")
     print("| benchmark | figure | target |")
     print("|---|---|---|")
@@ -307,11 +328,13 @@ def main() -> int:
     row("glove replug", replugs, min(f, args.replugs), args.replugs)
     row("glove stall", stalls, 0, min(f, args.stalls))
     row("glove stall", stalls, min(f, args.stalls), args.stalls)
+    row("SIGHUP + every glove replugged", reloads, 0, min(f, args.reloads))
+    row("SIGHUP + every glove replugged", reloads, min(f, args.reloads), args.reloads)
     print(
         f"| daemon RSS with no event, {4 * f} s{label} (load {load:.1f}) | "
         f"{(quiet[-1] - quiet[0]):+d} kB | ≈ 0 |"
     )
-    print(f"| daemon RSS after the events{label} | {stalls[-1] / 1024:.1f} MB | — |")
+    print(f"| daemon RSS after the events{label} | {reloads[-1] / 1024:.1f} MB | — |")
     return 0
 
 
