@@ -76,7 +76,7 @@ class ModelCache:
 
         A reload that changes no model must not rebuild the estimators: a new model object made
         every reader build its estimator again at its next connection, about 0.4 MB of fresh
-        heap per glove each time (docs/daemon.md, Memory)."""
+        heap per glove each time (docs/daemon.md, Growth in the soak)."""
         new = ModelCache(model_dir)
         with self._lock:
             for glove_type, (path, ident, model) in self._models.items():

@@ -147,8 +147,9 @@ def pin_malloc_thresholds() -> bool:
     per glove connection, Zenoh's reassembly of the next large message, the 1 MiB read of a
     reloaded config) came from a thread's arena, which returned nothing under 2 MiB of free
     top. Setting the thresholds turns that adjustment off (mallopt(3)): such buffers are mapped
-    and unmapped again (docs/daemon.md, Memory). Left alone where the environment sets either
-    (``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``) or the C library has no mallopt.
+    and unmapped again (docs/daemon.md, Growth in the soak). Left alone where the environment
+    sets either (``MALLOC_MMAP_THRESHOLD_``, ``MALLOC_TRIM_THRESHOLD_``) or the C library has
+    no mallopt.
     """
     if "MALLOC_MMAP_THRESHOLD_" in os.environ or "MALLOC_TRIM_THRESHOLD_" in os.environ:
         return False

@@ -298,8 +298,8 @@ def test_freed_buffers_go_back_to_the_system_after_a_large_query(tmp_path: pathl
 
 def test_a_reload_keeps_the_models_whose_files_did_not_change(tmp_path: pathlib.Path) -> None:
     """After SIGHUP a reader's next connection gets the same Model object when its file did not
-    change (so its estimator is not rebuilt: docs/daemon.md, Memory), and the new one when the
-    file was rewritten or another model_dir names another file."""
+    change (so its estimator is not rebuilt: docs/daemon.md, Growth in the soak), and the new
+    one when the file was rewritten or another model_dir names another file."""
     from daemon_helpers import make_test_model
 
     from gloved.daemon import hand
