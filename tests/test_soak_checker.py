@@ -527,3 +527,28 @@ def test_a_lucidgloves_copy_may_not_hide_a_duplicate_or_a_lost_frame():
     recv = received(sent, frames, glove="lucidgloves-x")
     rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
     assert "lost" in codes(rep)
+
+
+def test_a_lucidgloves_copy_keeping_the_curls_then_one_changing_them_keeps_step():
+    # the 30-minute soak's failure: two digit_sub copies back to back inside a run of three
+    # identical frames; the first copy read as its frame, the second with a curl changed to a
+    # value never sent. Counting the first copy's run of identical poses stopped at the second
+    # copy's pose, so the first was taken for its frame, every later pose one frame ahead, and
+    # each then jumped to a later frame with its values (678 duplicates, 677 lost, 677 extra)
+    probe = lucid_log({})
+    k = next(
+        j for j in range(1000, probe.n - 2)
+        if probe.raw[j - 1, 0] == probe.raw[j, 0] == probe.raw[j + 1, 0]
+    )  # fmt: skip
+    sent = lucid_log({k: "digit_sub", k + 1: "digit_sub"})
+    frames = list(range(sent.n))
+    frames.insert(k + 1, k + 1)  # the second copy's pose, right before frame k + 1's
+    frames.insert(k, k)  # the first copy's pose (its frame's curls), right before frame k's
+    changed = sent.raw[k + 1].tolist()
+    changed[1] = 1013.0  # a digit changed: a value the glove never sent
+    recv = received(sent, frames, raw_override={k + 2: changed}, glove="lucidgloves-x")
+    rep = sc.check(soak_run(sent, recv), sc.Limits(settle_s=0))
+    assert rep.passed, rep.failures
+    assert rep.gloves[0].lost == 0 and rep.gloves[0].corrupt_tolerated == 2
+    m, _why = sc.match(sent, recv, sc.Limits())
+    assert sorted(m[m >= 0].tolist()) == list(range(sent.n))

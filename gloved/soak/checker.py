@@ -462,17 +462,26 @@ def _is_copy_pose(
     it), the copy's pose rather than ``f``'s? Yes when its values differ from ``f``'s; when they
     are the same (a copy whose lost byte was outside the curls, or a held pose), yes when the
     poses with those values from ``i`` on (counting by ``seq``, so with those published but not
-    received) outnumber the frames with them from ``f`` on."""
+    received) outnumber the frames with them from ``f`` on. Poses in between with other values
+    that are not the next frame's are another copy's (copies come back to back) and are not
+    counted; the look stops at the next frame's values, or once more poses were seen than the
+    run and those copies could hold."""
     if keys[i] != sent_keys[f]:
         return True
     frames = 1
     while f + frames < len(sent_keys) and sent_keys[f + frames] == sent_keys[f]:
         frames += 1
-    k = i
-    while k + 1 < len(keys) and stream[k + 1] == stream[i] and keys[k + 1] == keys[i]:
+    following = sent_keys[f + frames] if f + frames < len(sent_keys) else None
+    k, others = i, 0
+    while k + 1 < len(keys) and stream[k + 1] == stream[i] and k - i <= frames + others:
         k += 1
-        if seq[k] - seq[i] + 1 > frames:
-            return True
+        if keys[k] == keys[i]:
+            if seq[k] - seq[i] + 1 - others > frames:
+                return True
+        elif keys[k] == following:
+            break
+        else:
+            others += 1  # another copy's pose, its values changed
     return False
 
 
