@@ -43,6 +43,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -255,34 +256,37 @@ def main() -> int:
                 time.sleep(args.settle)
                 restarts.append(rss_kb(pid))
                 say(f"router restart {i + 1}: poses back in {back:.2f} s, RSS {restarts[-1]} kB")
-            replugs = [rss_kb(pid)]
-            for i in range(args.replugs):
-                fake = fakes[i % len(fakes)]  # the gloves in turn; the others stream on
+
+            def per_glove(name: str, n: int, fault: Callable[[Fake], None]) -> list[int]:
+                """RSS before and after each of ``n`` faults, the gloves in turn (the others
+                stream on), each waited out until that glove's poses flow again."""
+                rss = [rss_kb(pid)]
+                for i in range(n):
+                    fake = fakes[i % len(fakes)]
+                    fault(fake)
+                    back = poses.wait_flowing(glove=fake.protocol)
+                    time.sleep(args.settle)
+                    rss.append(rss_kb(pid))
+                    say(f"{name} {i + 1}: poses back in {back:.2f} s, RSS {rss[-1]} kB")
+                return rss
+
+            def replug(fake: Fake) -> None:
                 fake.send("unplug")
                 time.sleep(0.3)
                 fake.send("replug")
-                back = poses.wait_flowing(glove=fake.protocol)
-                time.sleep(args.settle)
-                replugs.append(rss_kb(pid))
-                say(f"replug {i + 1}: poses back in {back:.2f} s, RSS {replugs[-1]} kB")
-            stalls = [rss_kb(pid)]
-            for i in range(args.stalls):
-                # past the 1 s stall timeout: the daemon reopens the port
-                fake = fakes[i % len(fakes)]
+
+            def stall(fake: Fake) -> None:  # past the 1 s stall timeout: the port reopened
                 fake.send(f"stall {args.stall_s:g}")
                 time.sleep(args.stall_s)
-                back = poses.wait_flowing(glove=fake.protocol)
-                time.sleep(args.settle)
-                stalls.append(rss_kb(pid))
-                say(f"stall {i + 1}: poses back in {back:.2f} s, RSS {stalls[-1]} kB")
+
+            replugs = per_glove("replug", args.replugs, replug)
+            stalls = per_glove("stall", args.stalls, stall)
             reloads = [rss_kb(pid)]
             for i in range(args.reloads):
                 daemon.send_signal(signal.SIGHUP)  # the configuration reloaded, unchanged
                 time.sleep(1.0)
                 for fake in fakes:  # each reader's next connection after the reload
-                    fake.send("unplug")
-                    time.sleep(0.3)
-                    fake.send("replug")
+                    replug(fake)
                     poses.wait_flowing(glove=fake.protocol)
                 time.sleep(args.settle)
                 reloads.append(rss_kb(pid))
