@@ -4,18 +4,24 @@ Where ``zenohd`` is installed the soak uses it; otherwise this opens a Zenoh ses
 ``router`` mode, which runs the same router code inside zenoh-python. It listens on ENDPOINT
 (``tcp/127.0.0.1:<port>``) only, with multicast and gossip scouting off, prints ``ready`` on
 stdout once listening, and exits 0 on SIGTERM or SIGINT (the soak kills it with SIGKILL to play
-a router that goes away without warning).
+a router that goes away without warning). Closing the session is given :data:`CLOSE_S`: when
+the soak itself is killed, its parent-death signal reaches the router while every peer goes at
+once, and a close that waits on them must not keep the router alive after the soak.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import signal
 import sys
 import threading
 from collections.abc import Sequence
+
+#: seconds the router's session may take to close after SIGTERM before the process exits anyway
+CLOSE_S = 5.0
 
 
 def router_config(endpoint: str):  # -> zenoh.Config (zenoh imported lazily)
@@ -51,9 +57,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
-    with zenoh.open(router_config(args.endpoint)):
-        print("ready", flush=True)
-        stop.wait()
+    session = zenoh.open(router_config(args.endpoint))
+    print("ready", flush=True)
+    stop.wait()
+    closer = threading.Thread(target=session.close, name="close", daemon=True)
+    closer.start()
+    closer.join(CLOSE_S)
+    if closer.is_alive():
+        print(f"router: the session did not close in {CLOSE_S:g} s; exiting", file=sys.stderr,
+              flush=True)  # fmt: skip
+        os._exit(0)
     return 0
 
 
