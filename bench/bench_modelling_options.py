@@ -17,11 +17,8 @@ import os
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # per-core figures, as bench_estimator
 
 import dataclasses
-import gc
-import statistics
-import time
-from collections.abc import Callable
-from typing import Any
+import pathlib
+import sys
 
 import numpy as np
 
@@ -29,27 +26,12 @@ from gloved.estimator import Estimator
 from gloved.modelling import generator as g
 from gloved.modelling.fitting import FitOptions, fit_recordings
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+
+from bench_estimator import single_frame  # the best-of-5 median of one call
+
 PATTERNS = ["Standard", "Tripod", "Lateral Contact", "Parallel Ext"]
 TARGET_US = 15.0
-
-
-def median_us(fn: Callable[[Any], object], frames: list[tuple[float, ...]]) -> float:
-    """Median of one call of ``fn`` (µs), the best of 3 runs over ``frames``."""
-    for f in frames[:300]:
-        fn(f)
-    best = float("inf")
-    for _ in range(3):
-        gc.disable()
-        try:
-            times = []
-            for f in frames:
-                t0 = time.perf_counter_ns()
-                fn(f)
-                times.append(time.perf_counter_ns() - t0)
-        finally:
-            gc.enable()
-        best = min(best, statistics.median(times) / 1000.0)
-    return best
 
 
 def main() -> None:
@@ -57,7 +39,6 @@ def main() -> None:
         recs = [dataclasses.replace(tr, person="pooled", hand_size_cm=None)
                 for tr in g.generate(glove, PATTERNS, n_reps=3, rate_hz=30.0)]  # fmt: skip
         S = np.concatenate([tr.sensors for tr in recs])[:3000]
-        frames = [tuple(float(v) for v in row) for row in S]  # as drivers give Frame.raw
         for label, options in (
             ("shared improved", FitOptions.improved()),
             ("--improved (CMC from all five)", FitOptions.improved(glove)),
@@ -67,12 +48,12 @@ def main() -> None:
             load = os.getloadavg()[0]
             print(
                 f"| estimate_plain() (the daemon's per-frame path) {glove} {label}, P=4 N=50 | "
-                f"{median_us(est.estimate_plain, frames):.1f} µs median (load {load:.1f}) | "
+                f"{single_frame(est, S, len(S), plain=True)[0]:.1f} µs median (load {load:.1f}) | "
                 f"≤ {TARGET_US:g} µs |"
             )
             print(
                 f"| estimate() (the same as numpy arrays) {glove} {label}, P=4 N=50 | "
-                f"{median_us(est.estimate, frames):.1f} µs median | - |",
+                f"{single_frame(est, S, len(S))[0]:.1f} µs median | - |",
                 flush=True,
             )
 

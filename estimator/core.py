@@ -33,6 +33,7 @@ Deviations, all optional and off in the paper's path:
 
 from __future__ import annotations
 
+import functools
 import math
 import struct
 from collections.abc import Callable
@@ -173,57 +174,65 @@ def compose_cubics(outer: FloatArray, inner: FloatArray) -> FloatArray:
     return out.reshape(*shape, 10)
 
 
-def chi2_sf(x: float, k: int) -> float:
-    """Chi-square survival function for integer k >= 1 in closed form (fast, scalar).
-
-    Even k: ``exp(-x/2) sum_{i<k/2} (x/2)^i / i!``; odd k adds the erfc term. k = 0 gives 1.
-    """
-    if x <= 0.0 or k <= 0:
-        return 1.0
-    h = 0.5 * x
+def _chi2_series(k: int) -> tuple[float, ...]:
+    """The polynomial (coefficients of x^0, x^1, ...) in chi2.sf's closed form for integer
+    k >= 1: even k, ``exp(-x/2) * poly(x)`` with ``c_i = (1/2)^i / i!`` for ``i < k/2``; odd k,
+    ``erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2) * poly(x)`` with ``c_0 = 1, c_i = c_(i-1) /
+    (2i + 1)`` for ``i < (k-1)/2`` (k = 1: no polynomial, erfc alone)."""
     if k % 2 == 0:
-        term, total = 1.0, 1.0
-        for i in range(1, k // 2):
-            term *= h / i
-            total += term
-        return min(1.0, math.exp(-h) * total)
-    total = math.erfc(math.sqrt(h))
-    term = math.sqrt(2.0 * x / math.pi) * math.exp(-h)  # k=3 adds sqrt(2x/pi) e^{-x/2}
-    for i in range(1, (k - 1) // 2 + 1):
-        total += term
-        term *= x / (2 * i + 1)
-    return min(1.0, max(0.0, total))
+        return tuple(0.5**i / math.factorial(i) for i in range(k // 2))
+    out, c = [], 1.0
+    for i in range((k - 1) // 2):
+        out.append(c)
+        c /= 2 * i + 3
+    return tuple(out)
 
 
+@functools.lru_cache(maxsize=32)
 def chi2_sf_of(k: int) -> Callable[[float], float]:
-    """:func:`chi2_sf` for one ``k`` as a closure with its series unrolled (k <= 6 covers a
-    glove's five sensors; other k fall back to :func:`chi2_sf`): the per-frame path's
-    confidence at about half the price."""
+    """Chi-square survival function for one integer ``k`` as a closure over its closed form
+    (:func:`_chi2_series`; k = 0 gives 1): the per-frame path's confidence, its polynomial
+    unrolled for k <= 7 (a glove's five sensors give k <= 5)."""
+    if k <= 0:
+        return lambda x: 1.0
+    c = _chi2_series(k)
+    if len(c) > 3:
+        return functools.partial(_chi2_sf_horner, c=c, even=k % 2 == 0)
     exp, erfc, sqrt = math.exp, math.erfc, math.sqrt
     root = math.sqrt(2.0 / math.pi)
-    # (even k) exp(-x/2) * poly(x);  (odd k) erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2) * poly(x)
-    even = {2: (1.0,), 4: (1.0, 0.5), 6: (1.0, 0.5, 0.125)}
-    odd = {1: (), 3: (1.0,), 5: (1.0, 1.0 / 3.0)}
-    if k in even:
-        c0, c1, c2 = (*even[k], 0.0, 0.0)[:3]
+    c0, c1, c2 = (*c, 0.0, 0.0, 0.0)[:3]
+    if k % 2 == 0:
 
         def sf_even(x: float) -> float:
-            if x <= 0.0:
-                return 1.0
-            return min(1.0, exp(-0.5 * x) * (c0 + x * (c1 + x * c2)))
+            return 1.0 if x <= 0.0 else min(1.0, exp(-0.5 * x) * (c0 + x * (c1 + x * c2)))
 
         return sf_even
-    if k in odd:
-        d0, d1 = (*odd[k], 0.0, 0.0)[:2]
 
-        def sf_odd(x: float) -> float:
-            if x <= 0.0:
-                return 1.0
-            tail = root * sqrt(x) * exp(-0.5 * x) * (d0 + x * d1)
-            return min(1.0, max(0.0, erfc(sqrt(0.5 * x)) + tail))
+    def sf_odd(x: float) -> float:
+        if x <= 0.0:
+            return 1.0
+        tail = root * sqrt(x) * exp(-0.5 * x) * (c0 + x * (c1 + x * c2))
+        return min(1.0, max(0.0, erfc(sqrt(0.5 * x)) + tail))
 
-        return sf_odd
-    return lambda x: chi2_sf(x, k)
+    return sf_odd
+
+
+def _chi2_sf_horner(x: float, c: tuple[float, ...], even: bool) -> float:
+    """The closed form of :func:`chi2_sf_of` for any length of polynomial (k >= 8)."""
+    if x <= 0.0:
+        return 1.0
+    poly = 0.0
+    for ci in reversed(c):
+        poly = poly * x + ci
+    if even:
+        return min(1.0, math.exp(-0.5 * x) * poly)
+    tail = math.sqrt(2.0 * x / math.pi) * math.exp(-0.5 * x) * poly
+    return min(1.0, max(0.0, math.erfc(math.sqrt(0.5 * x)) + tail))
+
+
+def chi2_sf(x: float, k: int) -> float:
+    """Chi-square survival function for integer k >= 1 in closed form (scalar); k = 0 gives 1."""
+    return chi2_sf_of(k)(x)
 
 
 def confidence_from_distance(d_min: FloatArray, rank: NDArray[np.int64] | int) -> FloatArray:
@@ -315,13 +324,13 @@ def frame_path(
     r_buf = r_arr.data
     pack_r = struct.Struct(f"{P}d").pack_into
     angles = np.zeros(th_pj.shape[1])
-    dot, exp, log, chi2 = np.dot, math.exp, math.log, chi2_sf
+    dot, exp, log = np.dot, math.exp, math.log
     max_reduce: Any = np.maximum.reduce  # positional out: half the price of ndarray.max
     s0, s1, s2, s3, s4 = shift
     g0, g1, g2, g3, g4 = gain if gain is not None else (1.0,) * 5
     scaled = gain is not None
     keep = 1.0 - smoothing
-    chi2_top = chi2_sf_of(ranks[0])  # the rank when d_min_is_top: every point's
+    sf_at = [chi2_sf_of(r) for r in ranks]  # each sample point's confidence of a distance
     inv_scale = 1.0 / confidence_scale
     state: list[list[float] | None] = [None]  # the smoothing's previous ratios
 
@@ -388,10 +397,10 @@ def frame_path(
         dot(M_th, F, th)  # every pattern's angles, (P*15,)
         dot(r_arr, th_pj, angles)  # eq 7
         if d_min_is_top:
-            return result(angles.tolist(), r, chi2_top(-2.0 * top * inv_scale))
+            return result(angles.tolist(), r, sf_at[0](-2.0 * top * inv_scale))
         k = int(ll.argmax())
         d_min = -2.0 * (float(ll[k]) - consts[k])
-        return result(angles.tolist(), r, chi2(d_min * inv_scale, ranks[k]))
+        return result(angles.tolist(), r, sf_at[k](d_min * inv_scale))
 
     def reset() -> None:
         state[0] = None

@@ -528,30 +528,21 @@ class HandModel:
             M[0, :, 1::4] *= -1.0
             M[0, :, 2::4] *= -1.0
         M2 = np.einsum("...ijk,jku->...iu", M, _AB_TO_U)  # (2, 5, 24, 7, 9)
-        self._M = np.ascontiguousarray(M2.reshape(10, 24, 63))  # (kind, finger) blocks
-        self._sparse_maps()
+        self._sparse_maps(M2.reshape(10 * 24, 63))
 
-    def _sparse_maps(self) -> None:
-        """The nonzero terms of ``M`` (about 950 of its 15120), in output order: output ``o``
-        (positions then quaternions, flat) is the sum over its terms ``k`` of
-        ``value[k] * t[phi[k]] * t[u[k]]`` with ``t = sin(G @ x)``; one gather for both
-        factors and one weighted bincount replace the products of all 630 features, the
-        (10, 24, 63) batched matmul over a matrix that is 94 % zeros and the gather of its
-        outputs (with the angle vector built as one list: 21 -> 19 us a frame)."""
-        values: list[float] = []
-        phi: list[int] = []
-        u: list[int] = []
-        rows: list[int] = []
-        for o, r in enumerate(_OUT_FLAT.tolist()):
-            block, i = divmod(r, 24)
-            for j in np.flatnonzero(self._M[block, i]).tolist():
-                values.append(float(self._M[block, i, j]))
-                phi.append(int(_PHI_AT[block * 63 + j]))
-                u.append(int(_U_AT[block * 63 + j]))
-                rows.append(o)
-        self._term_values = np.array(values)
-        self._term_factors = np.array(phi + u, dtype=np.intp)  # both factors, one gather
-        self._term_rows = np.array(rows, dtype=np.intp)
+    def _sparse_maps(self, M: np.ndarray) -> None:
+        """The nonzero terms of ``M`` (240, 63): per (kind, finger) block of 24 output rows,
+        each row a linear map of the block's 63 trig products (about 950 of 15120 entries are
+        not zero). Output ``o`` of :meth:`pose` (positions then quaternions, flat) is the sum
+        over its terms ``k`` of ``value[k] * t[phi[k]] * t[u[k]]`` with ``t = sin(G @ x)``:
+        one gather for both factors and one weighted bincount, not the products of all 630
+        features and a matmul over a matrix that is 94 % zeros."""
+        out_rows = M[_OUT_FLAT]  # (182, 63) in output order
+        rows, cols = np.nonzero(out_rows)
+        feature = (_OUT_FLAT[rows] // 24) * 63 + cols  # index into the 630 products
+        self._term_values = out_rows[rows, cols]
+        self._term_factors = np.concatenate([_PHI_AT[feature], _U_AT[feature]])
+        self._term_rows = np.ascontiguousarray(rows)  # nonzero gives strided views
         self._n_out = len(_OUT_FLAT)
 
     # the per-frame path ---------------------------------------------------------------------

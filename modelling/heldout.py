@@ -70,12 +70,13 @@ def measure(glove: str, units: Sequence[int], others: Sequence[int], pose_sd: fl
     motion = {k: read_west_hogan(data / f"subject{k}.csv", rate) for k in SUBJECTS}
     glove_units = ([make_unit(glove, s) for s in units]
                    + [make_unit(glove, s, shape="other") for s in others])  # fmt: skip
-    model_unit = make_unit(glove, UNIT_SEED)
     rows: list[dict[str, Any]] = []
     for k in SUBJECTS:
         train = tuple(j for j in SUBJECTS if j != k)
         model = build_model(glove, data, train)
         const = np.mean(np.concatenate([tr.angles for j in train for tr in motion[j]]), axis=0)
+        # the same motion through the model's own glove, for the oracles (once per subject)
+        reference = play_through(motion[k], make_unit(glove, UNIT_SEED), 1) if oracle else []
         for unit in glove_units:
             test = play_through(motion[k], unit, 1)
             trials = ritual_trials(unit, f"subject{k}", seed=k, pose_sd_deg=pose_sd) + test
@@ -88,9 +89,7 @@ def measure(glove: str, units: Sequence[int], others: Sequence[int], pose_sd: fl
                    "calibrated": cal.overall, "per_joint": cal.per_joint.tolist(),
                    "constant_per_joint": c.tolist()}  # fmt: skip
             if oracle:
-                row.update(
-                    oracle_errors(model, trials, test, play_through(motion[k], model_unit, 1))
-                )
+                row.update(oracle_errors(model, trials, test, reference))
             rows.append(row)
     return rows
 

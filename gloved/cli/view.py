@@ -166,24 +166,29 @@ class Hub:
         self.last: dict[tuple[str, str], str] = {}  # (glove, type) -> message
         self.lock = threading.Lock()
         self.gloves: dict[str, tuple[str, float | None]] = {}  # glove -> (hand, h_size_cm)
-        # glove -> (pose payload, hand, h_size_cm, t_view_ns): the newest pose of each glove
-        self.newest: dict[str, tuple[dict[str, Any], str, float | None, int]] = {}
+        # glove -> (pose payload, hand, h_size_cm, t_view_ns, its message if the Zenoh callback
+        # built one for the /ws clients): the newest pose of each glove
+        self.newest: dict[str, tuple[dict[str, Any], str, float | None, int, str | None]] = {}
         self._texts: dict[str, tuple[int, str]] = {}  # glove -> (seq, message), loop only
         self._wake_pending = False
         self.sent = 0
         self.dropped = 0
 
     def publish(self, msg: dict[str, Any], keep: bool = False) -> None:
-        """Send ``msg`` to every client (a pose: to the ``/ws`` clients only, the ``latest``
-        ones take theirs from :meth:`poses_for`); ``keep``: also to clients that come later."""
+        """Send a status or latency message to every client; ``keep``: also to clients that
+        come later. (Poses go their own way: :meth:`on_pose`.)"""
         text = encode(msg)
         if keep:
             with self.lock:
                 self.last[(msg["glove"], msg["type"])] = text
+        self._on_loop(self._fanout, text, True)
+
+    def _on_loop(self, fn: Callable[..., None], *args: Any) -> None:
+        """``fn(*args)`` on the server's loop, from any thread; nothing once it has closed."""
         loop = self.loop
         if loop is not None:
             with contextlib.suppress(RuntimeError):  # the loop closed: shutting down
-                loop.call_soon_threadsafe(self._fanout, text, msg["type"] != "pose")
+                loop.call_soon_threadsafe(fn, *args)
 
     def _fanout(self, text: str, to_latest: bool) -> None:
         for q in self.clients:
@@ -209,21 +214,23 @@ class Hub:
         with self.lock:
             newest = list(self.newest.items())
         out = []
-        for glove, (pose, hand, h_size, t_view) in newest:
+        for glove, (pose, hand, h_size, t_view, text) in newest:
             seq = pose["seq"]
             if client.sent.get(glove) == seq:
                 continue
-            cached = self._texts.get(glove)
-            if cached is None or cached[0] != seq:
-                try:
-                    cached = (seq, encode(pose_message(pose, hand, h_size, t_view)))
-                except (ValueError, KeyError, TypeError) as err:  # a malformed payload
-                    print(f"glovectl view: skipped a message: {err}", file=sys.stderr)
-                    client.sent[glove] = seq
-                    continue
-                self._texts[glove] = cached
             client.sent[glove] = seq
-            out.append(cached[1])
+            if text is None:
+                cached = self._texts.get(glove)
+                if cached is not None and cached[0] == seq:
+                    text = cached[1]
+                else:
+                    try:
+                        text = encode(pose_message(pose, hand, h_size, t_view))
+                    except (ValueError, KeyError, TypeError) as err:  # a malformed payload
+                        print(f"glovectl view: skipped a message: {err}", file=sys.stderr)
+                        continue
+                    self._texts[glove] = (seq, text)
+            out.append(text)
         return out
 
     # Zenoh callbacks --------------------------------------------------------------------
@@ -243,17 +250,18 @@ class Hub:
             raise TypeError(f"a pose needs a glove id and an integer seq, got {glove!r}, {seq!r}")
         with self.lock:
             hand, h_size = self.gloves.get(glove, ("unknown", None))
+        # the /ws clients take every pose; the message is kept for the latest ones too
+        text = encode(pose_message(pose, hand, h_size, t_view)) if self.clients else None
+        with self.lock:
             if glove in self.newest or len(self.newest) < MAX_GLOVES:
-                self.newest[glove] = (pose, hand, h_size, t_view)
+                self.newest[glove] = (pose, hand, h_size, t_view, text)
             wake = bool(self.latest_clients) and not self._wake_pending
             if wake:
                 self._wake_pending = True
-        if self.clients:
-            self.publish(pose_message(pose, hand, h_size, t_view))
-        loop = self.loop
-        if wake and loop is not None:
-            with contextlib.suppress(RuntimeError):
-                loop.call_soon_threadsafe(self._wake_latest)
+        if text is not None:
+            self._on_loop(self._fanout, text, False)
+        if wake:
+            self._on_loop(self._wake_latest)
 
 
 def _subscriber(handler: Callable[[dict[str, Any]], None]) -> Callable[[Any], None]:
