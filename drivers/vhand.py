@@ -63,6 +63,7 @@ import math
 import random
 import struct
 import time
+import zlib
 from collections.abc import Sequence
 from typing import Any, ClassVar
 
@@ -134,6 +135,21 @@ PAYLOAD: dict[int, struct.Struct] = {m: _payload_struct(m) for m in MODE_BODY}
 MODE_LEN: dict[int, int] = {m: s.size + 2 for m, s in PAYLOAD.items()}
 assert MODE_LEN == {0: 11, 1: 37, 2: 27, 3: 39, 4: 29, 5: 21}  # BioKom's layouts, todo.txt
 
+
+def _sample_layout(mode: int) -> tuple[int, int, Any, int, int, int, int]:
+    """The frame path's table for one finger mode: (frame length, LEN byte, the payload's
+    ``unpack_from``, index in the unpacked payload of the quaternion, the IMU, the fingers
+    and the status; -1 where absent)."""
+    quat, imu, _ = MODE_BODY[mode]
+    q = 3 if quat else -1
+    m = 3 + 4 * quat if imu else -1
+    f = 3 + 4 * quat + 9 * imu
+    return MODE_LEN[mode] + 3, MODE_LEN[mode], PAYLOAD[mode].unpack_from, q, m, f, f + 5
+
+
+#: per finger mode, what :meth:`VHandLexer.pop` needs to decode a frame in one step
+SAMPLE_LAYOUT = {m: _sample_layout(m) for m in FINGER_MODES}
+
 #: GET_ID reply: device type, micro, id, ip(4), netmask(4), gateway(4), dhcp
 _ID = struct.Struct(">BBH4s4s4sB")
 ID_LEN = _ID.size + 2  # 19
@@ -143,7 +159,14 @@ MICROCONTROLLERS = {1: "X32", 2: "X128"}
 
 def crc(data: bytes | bytearray | memoryview) -> int:
     """Sum mod 256 of every byte before the CRC (``$`` included)."""
+    if len(data) <= 256:  # every frame's: zlib's C loop sums them (see _adler32)
+        return (_adler32(data) - 1) & 0xFF
     return sum(data) & 0xFF
+
+
+#: Adler-32's first half is 1 + the sum of the bytes mod 65521, which for at most 256 bytes
+#: (1 + 256 x 255 < 65521) is 1 + their plain sum: a byte sum in C, without a Python loop
+_adler32 = zlib.adler32
 
 
 def encode_message(cmd: int, payload: bytes = b"") -> bytes:
@@ -259,6 +282,9 @@ class VHandLexer(Lexer):
 
     def __init__(self, counters: Any = None) -> None:
         super().__init__(counters)
+        # the general path counts garbage (0 bytes too) on its every turn; the frame path
+        # never does, so the counter is there from the start, as it always was after a pop
+        self.counters["skipped_garbage_bytes"] += 0
         self.id_replies: list[dict[str, Any]] = []
         self.last_sample: dict[str, Any] | None = None
 
@@ -336,6 +362,54 @@ class VHandLexer(Lexer):
             return frame[1], frame
 
     def pop(self) -> dict[str, Any] | None:
+        # The frame path: a whole, valid sampling frame with fingers at the head of the buffer
+        # (what a streaming glove's every read brings) is checked and decoded in one step, with
+        # the checks pop_message and _check_at would make, and the fields decode_sampling
+        # would give; anything else (garbage, a cut or bad frame, GET_ID replies, finger-less
+        # modes) takes the general path below, which counts and resyncs.
+        buf = self.buf
+        if not buf:
+            return None
+        if len(buf) > 3 and buf[0] == SOF and buf[1] == CMD_START_SAMPLING:
+            layout = SAMPLE_LAYOUT.get(buf[3])
+            if layout is not None:
+                total, ln, unpack, q, m, f, st = layout
+                if (
+                    len(buf) >= total
+                    and buf[2] == ln
+                    and buf[total - 1] == EOF
+                    and (_adler32(buf[: total - 2]) - 1) & 0xFF == buf[total - 2]  # crc()
+                ):
+                    v = unpack(buf, 3)
+                    del buf[:total]
+                    extras: dict[str, Any] = {"mode": v[0], "glove_id": v[1], "status": v[st]}
+                    if q >= 0:
+                        extras["quaternion"] = (
+                            v[q] / QUATERNION_SCALE,
+                            v[q + 1] / QUATERNION_SCALE,
+                            v[q + 2] / QUATERNION_SCALE,
+                            v[q + 3] / QUATERNION_SCALE,
+                        )
+                    if m >= 0:
+                        extras["imu"] = {
+                            "gyro": v[m : m + 3],
+                            "mag": v[m + 3 : m + 6],
+                            "accel": v[m + 6 : m + 9],
+                        }
+                    return {
+                        "raw": (
+                            float(v[f]),
+                            float(v[f + 1]),
+                            float(v[f + 2]),
+                            float(v[f + 3]),
+                            float(v[f + 4]),
+                        ),
+                        "device_seq": v[2],
+                        "extras": extras,
+                    }
+        return self._pop_general()
+
+    def _pop_general(self) -> dict[str, Any] | None:
         while True:
             msg = self.pop_message()
             if msg is None:
@@ -471,7 +545,7 @@ class VHandGlove(StreamGlove):
             requeued, self._requeue = self._requeue, None
             return requeued
         while True:
-            fields = super()._read_frame(deadline_ns)
+            fields = StreamGlove._read_frame(self, deadline_ns)
             if fields is None:
                 return None
             gid = fields["extras"]["glove_id"]
