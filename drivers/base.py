@@ -70,6 +70,36 @@ class Frame:
     extras: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
 
+#: the fields' slot setters, in :class:`Frame`'s order (see :func:`_new_frame`)
+_FRAME_SET = tuple(getattr(Frame, f.name).__set__ for f in dataclasses.fields(Frame))
+
+
+def _new_frame(
+    seq: int,
+    t_read_ns: int,
+    t_wall_ns: int,
+    raw: tuple[float, float, float, float, float],
+    hand: str,
+    device_seq: int | None,
+    extras: Mapping[str, Any],
+    _new: Any = object.__new__,
+    _set: tuple[Any, ...] = _FRAME_SET,
+) -> Frame:
+    """``Frame(seq, t_read_ns, ...)``, built as :meth:`Glove.read` does once per frame: the
+    slots set directly, in half the time of the frozen dataclass's ``__init__`` (which sets
+    each field through ``object.__setattr__``). The frame is the same, as frozen as any."""
+    f = _new(Frame)
+    s_seq, s_read, s_wall, s_raw, s_hand, s_dev, s_extras = _set
+    s_seq(f, seq)
+    s_read(f, t_read_ns)
+    s_wall(f, t_wall_ns)
+    s_raw(f, raw)
+    s_hand(f, hand)
+    s_dev(f, device_seq)
+    s_extras(f, extras)
+    return f
+
+
 @dataclasses.dataclass(frozen=True, slots=True)
 class ProtocolSpec:
     """Everything the project knows about one glove protocol, in one record (gpsd's
@@ -278,9 +308,12 @@ class Glove:
         Raises GloveStalled when no valid frame came for ``stall_timeout_s`` (once per stall
         timeout: reading on after it is allowed), GloveLost when the device went away.
         """
-        now = time.monotonic_ns()
         stall_at = self._last_valid_ns + int(self.stall_timeout_s * 1e9)
-        deadline = stall_at if timeout_s is None else min(stall_at, now + int(timeout_s * 1e9))
+        deadline = stall_at
+        if timeout_s is not None:
+            deadline = time.monotonic_ns() + int(timeout_s * 1e9)
+            if deadline > stall_at:
+                deadline = stall_at
         fields = self._read_frame(deadline)
         t_read = time.monotonic_ns()
         if fields is None:
@@ -293,18 +326,19 @@ class Glove:
                 )
             return None
         self._last_valid_ns = t_read
-        frame = Frame(
-            seq=self._seq,
-            t_read_ns=t_read,
-            t_wall_ns=time.time_ns(),
-            raw=fields["raw"],
-            hand=fields.get("hand") or (self.info.hand if self.info else "unknown"),
-            device_seq=fields.get("device_seq"),
-            extras=fields.get("extras") or {},
-        )
-        self._seq += 1
+        seq = self._seq
+        self._seq = seq + 1
         self.counters["frames"] += 1
-        return frame
+        get = fields.get
+        return _new_frame(
+            seq,
+            t_read,
+            time.time_ns(),
+            fields["raw"],
+            get("hand") or (self.info.hand if self.info else "unknown"),
+            get("device_seq"),
+            get("extras") or {},
+        )
 
     def __enter__(self) -> Glove:
         return self
@@ -393,19 +427,21 @@ class StreamGlove(Glove):
         """Called after each valid frame is popped (before it is returned)."""
 
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
-        expired = False
-        while True:
-            fields = self.lexer.pop()
-            if fields is not None:
-                self._after_frame(fields)
-                return fields
-            if expired:  # a stream of pure garbage must not hold read() past its deadline
-                return None
+        lexer = self.lexer
+        fields = lexer.pop()
+        while fields is None:
             data = self.transport.read(deadline_ns)
             if not data:
                 return None
-            self.lexer.feed(data)
-            expired = time.monotonic_ns() >= deadline_ns
+            lexer.feed(data)
+            fields = lexer.pop()
+            # a stream of pure garbage must not hold read() past its deadline (the clock is
+            # read only when the bytes made no frame)
+            if fields is None and time.monotonic_ns() >= deadline_ns:
+                return None
+        if type(self)._after_frame is not StreamGlove._after_frame:  # the hook is overridden
+            self._after_frame(fields)
+        return fields
 
     def close(self) -> None:
         self.transport.close()

@@ -74,13 +74,10 @@ class SerialTransport:
         """
         if self._closed:
             raise GloveLost(f"{self.url}: transport is closed")
-        if self._fd is not None:
-            return self._read_fd(deadline_ns, max_bytes)
-        return self._read_generic(deadline_ns, max_bytes)
-
-    def _read_fd(self, deadline_ns: int, max_bytes: int) -> bytes:
         fd = self._fd
-        assert fd is not None
+        if fd is None:
+            return self._read_generic(deadline_ns, max_bytes)
+        # the fd path, inline (it runs once per frame)
         while True:
             remaining = max(0.0, (deadline_ns - time.monotonic_ns()) / 1e9)
             try:

@@ -3,10 +3,12 @@ the same fields, the same counters, the same resync, for any stream and any chun
 
 from __future__ import annotations
 
+import dataclasses
 import random
 
 import pytest
 
+from gloved.drivers.base import Frame, _new_frame
 from gloved.drivers.vhand import (
     MODE_LEN,
     VHandFake,
@@ -80,3 +82,12 @@ def test_vhand_frame_path_keeps_the_extras_order() -> None:
         assert fa is not None and fb is not None
         assert list(fa["extras"]) == list(fb["extras"]) and fa == fb
         assert all(type(v) is float for v in fa["raw"])
+
+
+def test_a_frame_built_by_slots_is_the_dataclass_frame() -> None:
+    args = (3, 10, 20, (1.0, 2.0, 3.0, 4.0, 5.0), "left", 7, {"mode": 1})
+    f = _new_frame(*args)
+    assert f == Frame(*args) and repr(f) == repr(Frame(*args))
+    assert dataclasses.astuple(f)[:6] == args[:6]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.seq = 4  # type: ignore[misc]
