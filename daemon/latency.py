@@ -1,8 +1,9 @@
 """Per-frame stage timings and the once-a-second latency report of one glove.
 
-The reader calls :meth:`LatencyMonitor.record` with three ``CLOCK_MONOTONIC`` stamps per frame
-(read, estimate done, put returned) — three list appends, nothing else on the frame path — and
-:meth:`LatencyMonitor.due` / :meth:`LatencyMonitor.report` once per window.
+The reader records three ``CLOCK_MONOTONIC`` stamps per frame (read, estimate done, put
+returned) — one tuple appended to :attr:`LatencyMonitor.stamps` (:meth:`LatencyMonitor.record`
+without the call), nothing else on the frame path; the stage durations are computed once per
+window by :meth:`LatencyMonitor.report` (checked by :meth:`LatencyMonitor.due`).
 """
 
 from __future__ import annotations
@@ -38,16 +39,14 @@ class LatencyMonitor:
     def __init__(self, window_s: float = 1.0, p99_bound_ns: int = 1_000_000) -> None:
         self.window_ns = int(window_s * 1e9)
         self.p99_bound_ns = int(p99_bound_ns)
-        self._estimate: list[int] = []
-        self._put: list[int] = []
-        self._total: list[int] = []
+        #: ``(t_read_ns, t_est_ns, t_put_ns)`` of each frame of the window (the reader appends
+        #: to it directly; the list object stays the same across windows)
+        self.stamps: list[tuple[int, int, int]] = []
         self.window_start_ns = time.monotonic_ns()
         self.last_warning: str | None = None
 
     def record(self, t_read_ns: int, t_est_ns: int, t_put_ns: int) -> None:
-        self._estimate.append(t_est_ns - t_read_ns)
-        self._put.append(t_put_ns - t_est_ns)
-        self._total.append(t_put_ns - t_read_ns)
+        self.stamps.append((t_read_ns, t_est_ns, t_put_ns))
 
     def due(self, now_ns: int) -> bool:
         return now_ns - self.window_start_ns >= self.window_ns
@@ -56,13 +55,14 @@ class LatencyMonitor:
         """Summarise and reset the window. Keys: window_s, frames, rate_hz, nominal_hz, stages,
         p99_bound_ns, warning (the wire fields of docs/wire-contract.md § Latency)."""
         window_s = max(1e-9, (now_ns - self.window_start_ns) / 1e9)
-        frames = len(self._total)
+        stamps = self.stamps
+        frames = len(stamps)
         stages = {
-            "estimate": stage_summary(self._estimate),
-            "put": stage_summary(self._put),
-            "total": stage_summary(self._total),
+            "estimate": stage_summary([e - r for r, e, _ in stamps]),
+            "put": stage_summary([p - e for _, e, p in stamps]),
+            "total": stage_summary([p - r for r, _, p in stamps]),
         }
-        self._estimate, self._put, self._total = [], [], []
+        stamps.clear()
         self.window_start_ns = now_ns
         p99 = stages["total"]["p99"]
         warning = None

@@ -355,31 +355,38 @@ class PortWorker(threading.Thread):
         to_model = self._to_model if self._to_model.counts else None
         ritual = self._ritual
         # the loop reads locals: a reader at glove rate wakes with its caches cold, where every
-        # attribute lookup and call costs several times its warm price
+        # attribute lookup and call costs several times its warm price; the checks that are
+        # false on almost every turn (a ritual, a reload's new user, the window's end) read an
+        # attribute instead of calling a method, and a frame costs no clock read of its own
+        # (the read's stamp, then the put's, are the loop's "now")
         monotonic_ns, read = time.monotonic_ns, glove.read
         stop_set, quit_set = self.stop_event.is_set, self._quit.is_set
+        record = monitor.stamps.append  # monitor.record(t_read, t_est, t_put), without a call
         self.beat_ns = monotonic_ns()
         while not (stop_set() or quit_set()):  # self._stopping()
             try:
                 frame = read(READ_TIMEOUT_S)
             except GloveError as err:
                 return lost_reason(err)
-            now = self.beat_ns = monotonic_ns()
             fed = None  # (t_read_ns, values in the model's units) of a frame estimated now
-            if frame is not None:
+            if frame is None:
+                now = self.beat_ns = monotonic_ns()
+            else:
                 raw_m = frame.raw if to_model is None else to_model(frame.raw, glove.full_scale)
                 try:
                     e = est.estimate_plain(raw_m)  # NaN/inf, out of range: InputError
                 except ValueError as err:
                     self._refused(ch, err)
+                    now = monotonic_ns()
                 else:
                     t_est = monotonic_ns()
-                    now = send(frame, e, t_est)
-                    monitor.record(frame.t_read_ns, t_est, now)
+                    now = send(frame, e, t_est)  # the monotonic ns after the put
+                    record((frame.t_read_ns, t_est, now))
                     fed = (frame.t_read_ns, raw_m)
-            if ritual.running:
+                self.beat_ns = now
+            if ritual.ritual is not None:  # ritual.running
                 est = self._ritual_step(ch, info, model, est, fed, now)
-            if not ritual.running and ch.take_profile_stale():
+            if ch.profile_stale and ritual.ritual is None and ch.take_profile_stale():
                 est = self._reload_profile(ch, info, model, est)
             request = ch.take_request()
             if request is not None:
@@ -390,7 +397,7 @@ class PortWorker(threading.Thread):
                     hold_s=request.hold_s,
                     fallback=ch.profile,
                 )
-            if monitor.due(now):
+            if now - monitor.window_start_ns >= monitor.window_ns:  # monitor.due(now)
                 self._end_window(ch, glove, monitor, now, info.nominal_rate_hz)
         return "stopped"
 
@@ -435,20 +442,20 @@ class PortWorker(threading.Thread):
             raw = list(frame.raw)  # glove units, shared by the pose and raw messages
             pose_put(
                 pack(
-                    pose(
-                        glove=gid,
-                        seq=seq,
-                        t_ns=frame.t_wall_ns,
-                        t_mono_ns=frame.t_read_ns,
-                        t_est_ns=t_est,
-                        t_pub_ns=monotonic_ns(),
-                        angles=e.angles,
-                        patterns=patterns,
-                        ratios=e.ratios,
-                        confidence=e.confidence,
-                        raw=raw,
-                        cal=ch.cal,
-                        device_seq=frame.device_seq,
+                    pose(  # positional (a call with 13 keywords costs more): wire.pose's order
+                        gid,  # glove
+                        seq,
+                        frame.t_wall_ns,  # t_ns
+                        frame.t_read_ns,  # t_mono_ns
+                        t_est,  # t_est_ns
+                        monotonic_ns(),  # t_pub_ns
+                        e.angles,
+                        patterns,
+                        e.ratios,
+                        e.confidence,
+                        raw,
+                        ch.cal,
+                        frame.device_seq,
                     )
                 )
             )
