@@ -6,7 +6,7 @@ STAMP   := $(VENV)/.installed
 
 .PHONY: venv test check lint demo bench models report soak clean
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml setup.py estimator/_kernel.pyx
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -e '.[dev]'
@@ -58,3 +58,4 @@ report: $(STAMP)
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -f estimator/_kernel.c estimator/_kernel.*.so

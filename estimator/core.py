@@ -34,7 +34,9 @@ Deviations, all optional and off in the paper's path:
 from __future__ import annotations
 
 import functools
+import logging
 import math
+import os
 import struct
 from collections.abc import Callable
 from typing import Any
@@ -44,6 +46,20 @@ from numpy.typing import NDArray
 
 from .errors import InputError
 from .model import FloatArray
+
+try:  # the compiled per-frame path (estimator/_kernel.pyx, built at install)
+    from . import _kernel as kernel
+except ImportError as err:  # pragma: no cover - a build without a C compiler
+    kernel = None
+    logging.getLogger(__name__).warning(
+        "the compiled estimator (gloved.estimator._kernel) is missing (%s): each frame takes "
+        "the numpy path, 3-4x slower after an idle interval; reinstall with a C compiler",
+        err,
+    )
+
+#: Set to ``numpy`` to run the per-frame path as numpy closures even where the compiled one is
+#: built (the two compute the same figures; for comparing them).
+KERNEL_ENV = "GLOVED_ESTIMATOR_KERNEL"
 
 #: Eigenvalues of Sigma below ``PINV_RTOL * largest eigenvalue`` count as zero (numerical rank).
 PINV_RTOL = 1e-9
@@ -285,6 +301,7 @@ def frame_path(
     confidence_scale: float,
     reject: Callable[[Any], None],
     result: Callable[[list[float], list[float], float], Any],
+    compiled: bool | None = None,
 ) -> tuple[Callable[[Any], None], Callable[[Any], Any], Callable[[], None], FloatArray]:
     """The per-frame forward path of one estimator, as closures over its arrays.
 
@@ -300,6 +317,13 @@ def frame_path(
     -> max over each pattern's points (eq 5, one reduction) -> softmax of P floats (eq 6) and
     the ratio smoothing -> one matvec for every pattern's angles and one P-vector product that
     mixes them (eq 7) -> confidence.
+
+    ``compiled`` (None: unless the environment sets ``GLOVED_ESTIMATOR_KERNEL=numpy``) takes
+    ``frame`` and ``reset`` from the compiled :class:`gloved.estimator._kernel.FramePath` when
+    it is built; ``result`` must then be a tuple subclass (it is built with ``tuple.__new__``).
+    Measured (``bench/bench_estimator.py``): 16 -> 7 µs warm, 104-177 -> about 45 µs after
+    10 ms asleep; the compiled path reads its angle matrix as nonzeros only and its
+    likelihood matrix in blocks laid out in reading order (see its module).
 
     Why closures: a reader at glove rate sleeps between frames and wakes with its caches cold,
     where every Python step costs several times its warm price; here every constant is a
@@ -344,7 +368,7 @@ def frame_path(
                 and raw_lo <= v3 <= raw_hi
                 and raw_lo <= v4 <= raw_hi
             )  # false for NaN
-        except (ValueError, TypeError) as err:
+        except (ValueError, TypeError, OverflowError) as err:
             raise InputError(f"a frame must be 5 numbers (thumb..little), got {raw!r}") from err
         if not ok:
             reject(raw)
@@ -405,4 +429,15 @@ def frame_path(
     def reset() -> None:
         state[0] = None
 
+    if compiled is None:
+        compiled = os.environ.get(KERNEL_ENV, "compiled") != "numpy"
+    if compiled and kernel is not None:
+        path = kernel.FramePath(
+            M_ll, M_th, n_points=n_points, shift=shift, gain=gain, raw_lo=raw_lo,
+            raw_hi=raw_hi, max_points=max_points, smoothing=smoothing,
+            d_min_is_top=d_min_is_top, ranks=ranks, consts=consts,
+            confidence_scale=confidence_scale, reject=reject, result=result,
+            input_error=InputError,
+        )  # fmt: skip
+        return features, path.frame, path.reset, F
     return features, frame, reset, F

@@ -231,7 +231,7 @@ class Estimator:
             ranks=[int(v) for v in self._rank_flat],
             consts=[float(v) for v in self._const_flat],
             confidence_scale=self.confidence_scale,
-            reject=lambda raw: self._reject(np.array(raw, dtype=np.float64)),
+            reject=self._reject_raw,
             result=PlainEstimate,
         )
 
@@ -319,6 +319,16 @@ class Estimator:
         """theta_pij (P, 15) of one frame: every pattern's own angles before eq 7 (diagnostic)."""
         self._frame_features(raw)
         return (self._M_th @ self._F).reshape(self.P, N_JOINTS)
+
+    def _reject_raw(self, raw: Any) -> None:
+        """Raise the InputError that names what is wrong with the frame ``raw``."""
+        try:
+            u = np.array(raw, dtype=np.float64)
+        except (ValueError, TypeError, OverflowError) as err:  # 10**400 compares, never converts
+            raise InputError(
+                f"a frame must be 5 finite numbers (thumb..little), got {raw!r}"
+            ) from err
+        self._reject(u)
 
     def _reject(self, u: FloatArray) -> None:
         if not np.all(np.isfinite(u)):
