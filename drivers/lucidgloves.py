@@ -141,6 +141,17 @@ _PAREN_KEY_RE = re.compile(rb"\(([A-Z]{1,4})\)")
 _TOKEN_RE = re.compile(rb"\(([A-Z]{1,4})\)([0-9]*)|([A-Z])([0-9]*)")
 
 
+#: the line every alpha firmware sends, in its order (AlphaEncoding.cpp): the 8 values, the
+#: pressed buttons H..O, then either no splay or all five; the frame path decodes it with this
+#: one match (:meth:`LucidLexer._decode_plain_alpha`), anything else goes through parse_alpha
+_PLAIN_ALPHA = re.compile(
+    rb"A([0-9]+)B([0-9]+)C([0-9]+)D([0-9]+)E([0-9]+)F([0-9]+)G([0-9]+)P([0-9]+)"
+    rb"(H?)(I?)(J?)(K?)(L?)(M?)(N?)(O?)"
+    rb"(?:\(AB\)([0-9]+)\(BB\)([0-9]+)\(CB\)([0-9]+)\(DB\)([0-9]+)\(EB\)([0-9]+))?"
+).fullmatch
+assert "".join(BUTTON_KEYS) == "HIJKLMNO"  # _PLAIN_ALPHA's groups 8-15, in this order
+
+
 def parse_alpha(line: bytes) -> dict[str, int | None]:
     """Keys -> values (None for a key without digits) of one alpha line (no ``\\n``).
 
@@ -305,7 +316,9 @@ class LucidLexer(Lexer):
         finger reads above the glove's full scale (the firmware clamps every value to MAX, so
         such a line is a corrupted one, e.g. a digit changed in transit; it still counts
         towards a revision of the full scale, see the module doc)."""
-        fields = self._decode_line(line)
+        fields = self._decode_plain_alpha(line)
+        if fields is None:
+            fields = self._decode_line(line)
         if fields is not None and self.max_value is not None:
             top = max(fields["raw"])
             if top > self.max_value:
@@ -376,6 +389,53 @@ class LucidLexer(Lexer):
             extras["joints"] = joints
         return {"raw": tuple(raw), "extras": extras}
 
+    def _decode_plain_alpha(self, line: bytes) -> dict[str, Any] | None:
+        """The frame path: the fields of a line as the alpha firmware writes it (see
+        ``_PLAIN_ALPHA``) in one regex match, the same fields and full-scale bookkeeping as
+        :meth:`_decode_line` gives it; None for any other line (then _decode_line decodes it)."""
+        m = _PLAIN_ALPHA(line)
+        if m is None:
+            return None
+        g = m.groups()
+        a, b, c, d, e, jx, jy, trigger = (
+            int(g[0]),
+            int(g[1]),
+            int(g[2]),
+            int(g[3]),
+            int(g[4]),
+            int(g[5]),
+            int(g[6]),
+            int(g[7]),
+        )
+        splay = None
+        top = max(a, b, c, d, e, jx, jy)  # above_10_bit's values: all but the trigger
+        if g[16] is not None:
+            splay = (int(g[16]), int(g[17]), int(g[18]), int(g[19]), int(g[20]))
+            top = max(top, *splay)
+        if not self.fixed_max:  # _update_max
+            if self.max_value is None:
+                self.max_value, self.max_reason = guess_max_value({"F": jx, "G": jy}, None)
+            self._count_big(top if top > 1024 else None)
+        extras: dict[str, Any] = {
+            "format": "alpha",
+            "joystick": (jx, jy),
+            "trigger": trigger,
+            "buttons": {
+                "joy_click": bool(g[8]),
+                "trigger": bool(g[9]),
+                "a": bool(g[10]),
+                "b": bool(g[11]),
+                "grab": bool(g[12]),
+                "pinch": bool(g[13]),
+                "menu": bool(g[14]),
+                "calibrate": bool(g[15]),
+            },
+            "max_value": self.max_value,
+        }
+        if splay is not None:
+            extras["splay"] = splay
+        return {"raw": (float(a), float(b), float(c), float(d), float(e)), "extras": extras}
+
     def _update_max(self, values: dict[str, int | None]) -> None:
         """After each accepted line: the first one sets the guess, a sustained run of lines
         above 10 bits revises it (never one line; see the module doc)."""
@@ -383,7 +443,12 @@ class LucidLexer(Lexer):
             return
         if self.max_value is None:
             self.max_value, self.max_reason = guess_max_value(values, None)
-        big = above_10_bit(values)
+        self._count_big(above_10_bit(values))
+
+    def _count_big(self, big: int | None) -> None:
+        """One accepted line's largest value above 1024 (None: none): the run that revises the
+        full scale to 4095 (see :meth:`_update_max`)."""
+        assert self.max_value is not None
         if big is None or self.max_value >= 4095:
             self._big_run = 0
             return
@@ -441,18 +506,18 @@ class LucidGlove(StreamGlove):
         )
 
     def _make_lexer(self) -> LucidLexer:
-        return LucidLexer(self.counters, self.max_value)
+        self._lx = LucidLexer(self.counters, self.max_value)
+        return self._lx
 
     @property
     def llexer(self) -> LucidLexer:
-        assert isinstance(self.lexer, LucidLexer)
-        return self.lexer
+        return self._lx
 
     @property
     def full_scale(self) -> float:
         """The board's ``ANALOG_MAX``: configured, or the lexer's current guess (it only ever
         rises, e.g. to 4095 when an ESP32's first large value arrives)."""
-        return float(self.llexer.max_value or LUCIDGLOVES_SPEC.raw_max)
+        return float(self._lx.max_value or LUCIDGLOVES_SPEC.raw_max)
 
     def set_force_feedback(self, values: Sequence[int]) -> None:
         """Queue ``A%dB%dC%dD%dE%d`` (thumb..little, 0-1000) as the next host reply line.
@@ -469,15 +534,16 @@ class LucidGlove(StreamGlove):
 
     def _reply(self) -> None:
         """Answer every line received since the last reply (one line each)."""
+        lines = self._lx.lines
         if not self.host_reply:
-            self._replied = self.llexer.lines
+            self._replied = lines
             return
-        due = self.llexer.lines - self._replied
+        due = lines - self._replied
         if due <= 0:
             return
         ff = self._ff_line.popleft() if self._ff_line else None
         out = (ff + b"\n" if ff else b"\n") + b"\n" * (due - 1)
-        self._replied = self.llexer.lines
+        self._replied = lines
         self.transport.write(out)
 
     _requeue: dict[str, Any] | None = None
@@ -486,14 +552,18 @@ class LucidGlove(StreamGlove):
         if self._requeue is not None:  # the handshake's first line is the first frame
             first, self._requeue = self._requeue, None
             return first
+        lx, monotonic_ns = self._lx, time.monotonic_ns
         while True:
-            lines_before = self.llexer.lines
+            lines_before = lx.lines
             nudge_at = self._last_line_ns + self.nudge_ns
-            now = time.monotonic_ns()
-            fields = super()._read_frame(min(deadline_ns, max(nudge_at, now + 1_000_000)))
+            now = monotonic_ns()
+            wait_until = nudge_at if nudge_at > now + 1_000_000 else now + 1_000_000
+            if wait_until > deadline_ns:
+                wait_until = deadline_ns
+            fields = StreamGlove._read_frame(self, wait_until)
             self._reply()
-            now = time.monotonic_ns()
-            if self.llexer.lines != lines_before:
+            now = monotonic_ns()
+            if lx.lines != lines_before:
                 self._last_line_ns = now
             if fields is not None or now >= deadline_ns:
                 return fields

@@ -9,6 +9,13 @@ import random
 import pytest
 
 from gloved.drivers.base import Frame, _new_frame
+from gloved.drivers.lucidgloves import (
+    BUTTON_KEYS,
+    REVISE_AFTER,
+    LucidLexer,
+    encode_alpha,
+    encode_legacy,
+)
 from gloved.drivers.vhand import (
     MODE_LEN,
     VHandFake,
@@ -91,3 +98,76 @@ def test_a_frame_built_by_slots_is_the_dataclass_frame() -> None:
     assert dataclasses.astuple(f)[:6] == args[:6]
     with pytest.raises(dataclasses.FrozenInstanceError):
         f.seq = 4  # type: ignore[misc]
+
+
+def _lucid_lines(rng: random.Random, n: int) -> list[bytes]:
+    """Alpha lines as the firmware writes them (10- and 12-bit, buttons, splay) and lines
+    the frame path must leave to the general decoder: partial splay, joints, info keys, keys
+    out of order, a key without digits, legacy lines, garbage, a glued cut line."""
+    out = []
+    for _ in range(n):
+        mx = rng.choice((1023, 1023, 4095))
+        curls = [rng.randrange(mx + 200) for _ in range(5)]
+        joy = rng.choice(((511, 512), (2047, 2048), (rng.randrange(mx), rng.randrange(mx))))
+        buttons = rng.sample(list(BUTTON_KEYS.values()), rng.randrange(4))
+        splay = [rng.randrange(mx + 200) for _ in range(5)] if rng.random() < 0.3 else None
+        line = encode_alpha(curls, joy, rng.randrange(mx + 2), buttons, splay=splay).rstrip()
+        r = rng.random()
+        if r < 0.05:
+            line += b"(AB)12"
+        elif r < 0.10:
+            line += b"(BAC)7(ZV)3"
+        elif r < 0.13:
+            line = line.replace(b"F", b"G", 1)
+        elif r < 0.16:
+            line = line.split(b"P")[0] + b"P"
+        elif r < 0.20:
+            line = encode_legacy(curls, joy, buttons).rstrip()
+        elif r < 0.24:
+            line = bytes(rng.randrange(33, 127) for _ in range(rng.randrange(1, 30)))
+        elif r < 0.28:
+            line = line[: rng.randrange(1, len(line))] + line
+        elif r < 0.30:
+            line = b"(ZH)1(ZV)2"
+        out.append(line + b"\n")
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_lucid_frame_path_decodes_what_the_general_path_decodes(seed: int) -> None:
+    rng = random.Random(seed)
+    lines = _lucid_lines(rng, 600)
+    fast, general = LucidLexer(), LucidLexer()
+    general._decode_plain_alpha = lambda line: None  # type: ignore[method-assign]
+    got_fast, got_general = [], []
+    for line in lines:
+        fast.feed(line)
+        general.feed(line)
+        got_fast.append(fast.pop())
+        got_general.append(general.pop())
+        assert (fast.max_value, fast.max_reason, fast._big_run) == (
+            general.max_value,
+            general.max_reason,
+            general._big_run,
+        )
+    assert got_fast == got_general
+    assert [list(f["extras"]) for f in got_fast if f] == [
+        list(f["extras"]) for f in got_general if f
+    ]
+    assert sum(f is not None for f in got_fast) > 100
+    assert +fast.counters == +general.counters
+    assert fast.info_keys == general.info_keys
+
+
+def test_lucid_full_scale_revision_is_the_same_on_the_frame_path() -> None:
+    """50 lines in a row above 1024 raise a guessed 1023 to 4095, on either path."""
+    for plain in (True, False):
+        lx = LucidLexer()
+        if not plain:
+            lx._decode_plain_alpha = lambda line: None  # type: ignore[method-assign]
+        lx.feed(encode_alpha([10] * 5, (511, 511), 0))
+        assert lx.pop() is not None and lx.max_value == 1023
+        for _ in range(REVISE_AFTER):
+            lx.feed(encode_alpha([500] * 5, (1500, 511), 0))
+            lx.pop()
+        assert lx.max_value == 4095 and lx.counters["max_value_revised"] == 1
