@@ -29,7 +29,7 @@ import time
 
 import numpy as np
 
-from gloved.estimator import Estimator, Model, fit_model
+from gloved.estimator import Estimator, Model, core, fit_model
 from gloved.estimator.synthetic import make_truth, synthetic_trials
 
 PERSONS = (("small", 16.5), ("mid", 18.0), ("large", 20.5))
@@ -132,31 +132,42 @@ def from_model_ms(model: Model) -> float:
 
 
 def shipped() -> None:
-    """Rows for the shipped models: estimate_plain warm and after 10 ms asleep."""
+    """Rows for the shipped models: estimate_plain warm and after 10 ms asleep, the compiled
+    path (the default) and, for comparison, the numpy closures it replaced
+    (``GLOVED_ESTIMATOR_KERNEL=numpy``)."""
     root = pathlib.Path(__file__).resolve().parents[1] / "gloved" / "models"
     for path in sorted(root.glob("*.npz")):
         model = Model.load(path)
-        est = Estimator.from_model(model)
         span = model.raw_max - model.raw_min
-        mu = est.params.mu.reshape(-1, 5)
-        rng = np.random.default_rng(0)
-        S = np.clip(mu[rng.integers(0, len(mu), 40_000)] + rng.normal(0, 0.03 * span, (40_000, 5)),
-                    model.raw_min, model.raw_max)  # fmt: skip
-        shape = f"{est.P}x{est.N}, {est.dip_mode} DIP"
-        med, p99 = single_frame(est, S, plain=True)
-        load = os.getloadavg()[0]
-        print(
-            f"| estimator: estimate_plain() warm, shipped {path.stem} ({shape}), median / p99 "
-            f"(load {load:.1f}) | {med:.1f} / {p99:.1f} µs | ≤ 15 µs median |",
-            flush=True,
-        )
-        med, p99 = after_idle(est, S, calls=1000)
-        load = os.getloadavg()[0]
-        print(
-            f"| estimator: estimate_plain() after 10 ms asleep, shipped {path.stem}, median / "
-            f"p99 (load {load:.1f}) | {med:.1f} / {p99:.1f} µs | ≤ 50 µs median |",
-            flush=True,
-        )
+        for kernel in ("compiled", "numpy"):
+            os.environ[core.KERNEL_ENV] = kernel
+            est = Estimator.from_model(model)
+            del os.environ[core.KERNEL_ENV]
+            if kernel == "compiled" and core.kernel is None:
+                print(f"| estimator: compiled path, shipped {path.stem} | not built | - |")
+                continue
+            mu = est.params.mu.reshape(-1, 5)
+            rng = np.random.default_rng(0)
+            near = mu[rng.integers(0, len(mu), 40_000)] + rng.normal(0, 0.03 * span, (40_000, 5))
+            S = np.clip(near, model.raw_min, model.raw_max)
+            shape = f"{est.P}x{est.N}, {est.dip_mode} DIP, {kernel}"
+            med, p99 = single_frame(est, S, plain=True)
+            load = os.getloadavg()[0]
+            target = "≤ 15 µs median" if kernel == "compiled" else "-"
+            print(
+                f"| estimator: estimate_plain() warm, shipped {path.stem} ({shape}), median / "
+                f"p99 (load {load:.1f}) | {med:.1f} / {p99:.1f} µs | {target} |",
+                flush=True,
+            )
+            med, p99 = after_idle(est, S, calls=1000)
+            load = os.getloadavg()[0]
+            target = "≤ 50 µs median" if kernel == "compiled" else "-"
+            print(
+                f"| estimator: estimate_plain() after 10 ms asleep, shipped {path.stem} "
+                f"({kernel}), median / p99 (load {load:.1f}) | {med:.1f} / {p99:.1f} µs | "
+                f"{target} |",
+                flush=True,
+            )
 
 
 def wake_floor(calls: int = 400, idle_s: float = 0.01) -> None:

@@ -299,14 +299,13 @@ class Estimator:
         Python lists: the per-frame path (the daemon packs these lists as they are).
 
         A reader at glove rate sleeps between frames and wakes with its caches cold, where
-        every Python step and every distinct numpy call costs several times its warm price
-        (``make bench`` measures both). So the path is a fixed handful of numpy calls into
-        preallocated buffers (the log-likelihoods read only their 21 features, from their own
-        contiguous matrix), and Python touches only the P pattern figures: features -> one
-        matvec for every log L_pn (eq 4) -> max over each pattern's points (eq 5, one
-        reduction) -> softmax of P floats (eq 6) -> one matvec for every pattern's angles and
-        one P-vector product that mixes them (eq 7). The path itself is
-        :func:`gloved.estimator.core.frame_path`, closures built once per estimator."""
+        every interpreted step and every numpy call costs 10-30 times its warm price (``make
+        bench`` measures both). So the path is compiled (:mod:`gloved.estimator._kernel`, one C
+        loop nest over the two matrices, laid out to be read in order) where the install
+        built it, else the numpy closures of :func:`gloved.estimator.core.frame_path`; both
+        compute features -> every log L_pn (eq 4) -> max over each pattern's points (eq 5) ->
+        softmax (eq 6) -> every pattern's angles mixed by the ratios (eq 7) -> confidence, and
+        agree to 1e-9."""
         e: PlainEstimate = self._frame(raw)
         return e
 
