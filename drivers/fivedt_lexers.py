@@ -251,13 +251,25 @@ class _ScanLexer(Lexer, Generic[_Item]):
     def __init__(self, counters: collections.Counter[str] | None = None) -> None:
         super().__init__(counters)
         self.out: collections.deque[_Item] = collections.deque()
+        #: False once a scan left the buffer waiting for more bytes, until bytes are fed (or
+        #: the state a scan reads changes, :meth:`FiveDTUltraSerialLexer.pin`): a scan of the
+        #: same bytes in the same state finds nothing new, so :meth:`_next` skips it (on the
+        #: frame path, the pop before each read would rescan the frame held for its next byte)
+        self._fresh = True
+        self._scanned_len = -1  # len(buf) after the last scan (bytes added by hand: rescan)
+
+    def feed(self, data: bytes) -> None:
+        self.buf += data
+        self._fresh = True
 
     def _scan(self) -> None:
         raise NotImplementedError
 
     def _next(self) -> _Item | None:
-        if not self.out:
+        if not self.out and (self._fresh or len(self.buf) != self._scanned_len):
+            self._fresh = False
             self._scan()
+            self._scanned_len = len(self.buf)
         return self.out.popleft() if self.out else None
 
     def decode(self, data: bytes) -> list[_Item]:
@@ -328,6 +340,7 @@ class FiveDTUltraSerialLexer(_ScanLexer[UltraPacket]):
         ``skipped_other_glove``, instead of becoming a frame or a new glove."""
         self.locked = pkt.variant
         self._pinned = True
+        self._fresh = True  # the scan's filters changed: held bytes are looked at again
         if pkt.variant.packing != "dg16":
             if self.hand is None and self.type_byte is None:
                 self.type_byte = pkt.type_byte
@@ -578,6 +591,28 @@ class FiveDTSerialFrame:
         return (float(v[0]), float(v[1]), float(v[2]), float(v[3]), float(v[4]))
 
 
+_SERIAL_FRAME_SET = tuple(
+    getattr(FiveDTSerialFrame, n).__set__ for n in FiveDTSerialFrame.__slots__
+)
+assert FiveDTSerialFrame.__slots__ == ("values", "tail", "checksum_ok")
+
+
+def _serial_frame(
+    values: tuple[int, ...],
+    tail: int | None,
+    checksum_ok: bool,
+    _new: Any = object.__new__,
+    _set: tuple[Any, ...] = _SERIAL_FRAME_SET,
+) -> FiveDTSerialFrame:
+    """``FiveDTSerialFrame(values, tail, checksum_ok)`` with its slots set directly (the frozen
+    dataclass's ``__init__`` costs twice as much; the scanner makes one per frame)."""
+    f = _new(FiveDTSerialFrame)
+    _set[0](f, values)
+    _set[1](f, tail)
+    _set[2](f, checksum_ok)
+    return f
+
+
 class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
     """Split a byte stream into 8-bit 5DT Data Glove 5 frames (and ``G`` info replies),
     byte-by-byte resync.
@@ -622,8 +657,9 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
     def accept_pending(self) -> None:
         """The line went quiet behind a :attr:`pending` frame: it ends at 9 bytes, take it."""
         buf = self.buf
+        self._fresh = True
         if self.pending and len(buf) == 9 and buf[0] == SERIAL_FRAME_HEADER:
-            self._emit(FiveDTSerialFrame(tuple(buf[1:8]), None, True), self._after_frame == 0)
+            self._emit(_serial_frame(tuple(buf[1:8]), None, True), self._after_frame == 0)
             del buf[:9]
             self._after_frame = 0
             self._vote(9)  # a 10-byte glove sends its tail at once: silence means 9
@@ -810,7 +846,7 @@ class FiveDTSerialLexer(_ScanLexer[FiveDTSerialFrame]):
                 if vote:
                     self._vote(vote)
                 tail = buf[i + 9] if length == 10 else None
-                frame = FiveDTSerialFrame(tuple(buf[i + 1 : i + 8]), tail, cs_ok)
+                frame = _serial_frame(tuple(buf[i + 1 : i + 8]), tail, cs_ok)
                 self._emit(frame, i == self._after_frame)
                 i += length
                 self._after_frame = i

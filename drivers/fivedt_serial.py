@@ -119,13 +119,8 @@ def _read_idle_aware(glove: StreamGlove, deadline_ns: int, idle_ns: int) -> dict
     line or a wrong baud rate never goes quiet), so a stall is still noticed."""
     lexer: Any = glove.lexer
     transport = glove.transport
-    expired = False
-    while True:
-        fields = lexer.pop()
-        if fields is not None:
-            return fields
-        if expired:
-            return None
+    fields = lexer.pop()
+    while fields is None:
         if lexer.pending:
             data = transport.read(min(deadline_ns, time.monotonic_ns() + idle_ns))
             if not data:
@@ -139,7 +134,11 @@ def _read_idle_aware(glove: StreamGlove, deadline_ns: int, idle_ns: int) -> dict
             if not data:
                 return None
         lexer.feed(data)
-        expired = time.monotonic_ns() >= deadline_ns
+        fields = lexer.pop()
+        # the clock is read only when the bytes made no frame
+        if fields is None and time.monotonic_ns() >= deadline_ns:
+            return None
+    return fields
 
 
 def _idle_ns(baudrate: int) -> int:

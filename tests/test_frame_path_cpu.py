@@ -9,6 +9,8 @@ import random
 import pytest
 
 from gloved.drivers.base import Frame, _new_frame
+from gloved.drivers.fivedt_lexers import FiveDTSerialFrame, FiveDTSerialLexer, _serial_frame
+from gloved.drivers.fivedt_serial import FiveDTSerialFake
 from gloved.drivers.lucidgloves import (
     BUTTON_KEYS,
     REVISE_AFTER,
@@ -171,3 +173,79 @@ def test_lucid_full_scale_revision_is_the_same_on_the_frame_path() -> None:
             lx.feed(encode_alpha([500] * 5, (1500, 511), 0))
             lx.pop()
         assert lx.max_value == 4095 and lx.counters["max_value_revised"] == 1
+
+
+def _fivedt_stream(rng: random.Random, fake: FiveDTSerialFake, n: int) -> bytes:
+    out = bytearray()
+    for seq in range(n):
+        frame = fake.encode_frame([rng.randrange(256) for _ in range(5)], seq)
+        r = rng.random()
+        if r < 0.04:
+            out += fake.corrupt(frame, "bad_checksum", rng)
+        elif r < 0.08:
+            out += fake.corrupt(frame, "truncated", rng)
+        elif r < 0.10:
+            out += fake.impostor(frame, rng)
+        elif r < 0.13:
+            out += fake.garbage(rng.randrange(1, 20), rng)
+        elif r < 0.14:
+            out += fake.info_reply()
+        out += frame
+    return bytes(out)
+
+
+class _AlwaysScan(FiveDTSerialLexer):
+    """The lexer as it was: every pop with nothing queued scans the buffer again."""
+
+    def _next(self) -> FiveDTSerialFrame | None:
+        self._fresh = True
+        return super()._next()
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("frame_len", [9, 10, "wireless"])
+def test_fivedt_serial_lexer_skips_only_scans_that_find_nothing(seed: int, frame_len) -> None:
+    """Pops between reads (the frame path) and the line going quiet (accept_pending) at random
+    points: the lexer that skips rescans of unchanged bytes pops what the always-scanning one
+    pops, and holds the same state."""
+    rng = random.Random(seed)
+    fake = (
+        FiveDTSerialFake(wireless=True)
+        if frame_len == "wireless"
+        else FiveDTSerialFake(frame_len=frame_len)
+    )
+    data = _fivedt_stream(rng, fake, 500)
+    fast, slow = FiveDTSerialLexer(), _AlwaysScan()
+    got_fast: list[object] = []
+    got_slow: list[object] = []
+    i = 0
+    while i < len(data):
+        step = rng.choice((1, 4, 9, 10, 10, 19, 64))
+        for lx in (fast, slow):
+            lx.feed(data[i : i + step])
+        i += step
+        for _ in range(rng.choice((1, 2, 3))):
+            got_fast.append(fast.pop())
+            got_slow.append(slow.pop())
+            assert fast.pending == slow.pending
+        if rng.random() < 0.2:
+            fast.accept_pending()
+            slow.accept_pending()
+    for lx, got in ((fast, got_fast), (slow, got_slow)):
+        while (f := lx.pop()) is not None:
+            got.append(f)
+    assert got_fast == got_slow
+    assert sum(f is not None for f in got_fast) > 300
+    assert +fast.counters == +slow.counters and fast.infos == slow.infos
+    assert (fast.locked, fast.verified, bytes(fast.buf)) == (
+        slow.locked,
+        slow.verified,
+        bytes(slow.buf),
+    )
+
+
+def test_a_serial_frame_built_by_slots_is_the_dataclass_frame() -> None:
+    f = _serial_frame((1, 2, 3, 4, 5, 6, 7), 0x55, True)
+    assert f == FiveDTSerialFrame((1, 2, 3, 4, 5, 6, 7), 0x55, True)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        f.tail = 1  # type: ignore[misc]
