@@ -8,6 +8,8 @@ import os
 import pathlib
 import subprocess
 import sys
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 
@@ -67,13 +69,10 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> dict[str, str]:
     return {"rec": str(rec), "tmp": str(d)}
 
 
-@pytest.mark.parametrize(("argv", "code"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
-def test_bad_arguments_give_one_line_and_the_exit_code(
-    argv: list[str], code: int, files: dict[str, str]
-) -> None:
-    argv = [a.format(**files) for a in argv]
-    run = subprocess.run(
-        argv,
+def run_case(argv: list[str], files: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    """``argv`` (its {rec} and {tmp} filled in) run as a user runs it."""
+    return subprocess.run(
+        [a.format(**files) for a in argv],
         cwd=ROOT,
         stdin=subprocess.DEVNULL,
         capture_output=True,
@@ -81,6 +80,32 @@ def test_bad_arguments_give_one_line_and_the_exit_code(
         timeout=120,
         env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
     )
+
+
+@pytest.fixture(scope="module")
+def runs(
+    request: pytest.FixtureRequest, files: dict[str, str]
+) -> Iterator[dict[str, Future[subprocess.CompletedProcess[str]]]]:
+    """Every selected case's command, started up front and run a few at a time: each is a
+    process of its own that depends on no other, and most of its time is Python's start-up, so
+    running them side by side keeps the module's wall time down; each test checks its own."""
+    argv = {c[0]: c[1] for c in CASES}
+    selected = [
+        item.callspec.params["case"]
+        for item in request.session.items
+        if item.path == request.path
+        and hasattr(item, "callspec")
+        and "case" in item.callspec.params
+    ]
+    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 1)) as pool:
+        yield {case: pool.submit(run_case, argv[case], files) for case in selected}
+
+
+@pytest.mark.parametrize(("case", "code"), [(c[0], c[2]) for c in CASES], ids=[c[0] for c in CASES])
+def test_bad_arguments_give_one_line_and_the_exit_code(
+    case: str, code: int, runs: dict[str, Future[subprocess.CompletedProcess[str]]]
+) -> None:
+    run = runs[case].result()
     lines = [line for line in run.stderr.splitlines() if line.strip()]
     assert "Traceback" not in run.stderr, run.stderr
     assert len(lines) == 1, run.stderr
