@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import csv
+import os
 import pathlib
 import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import pytest
 from daemon_helpers import (
@@ -179,17 +182,37 @@ def test_glovectl_against_a_running_daemon(tmp_path: pathlib.Path) -> None:
             replay.stdout.close()
 
 
-@pytest.mark.parametrize(
-    "args",
-    [
-        ("status", "--connect", "bogus"),
-        ("status", "--config", "/nonexistent.toml"),
-        ("calibrate", "--connect", "tcp/127.0.0.1:99999"),
-        ("watch", "--connect", "nope"),
-    ],
-)
-def test_bad_arguments_are_one_line_and_exit_2(args: tuple[str, ...]) -> None:
-    out = glovectl(*args, timeout=120)
+BAD_ARGUMENTS = [
+    ("status", "--connect", "bogus"),
+    ("status", "--config", "/nonexistent.toml"),
+    ("calibrate", "--connect", "tcp/127.0.0.1:99999"),
+    ("watch", "--connect", "nope"),
+]
+
+
+@pytest.fixture(scope="module")
+def bad_runs(
+    request: pytest.FixtureRequest,
+) -> Iterator[dict[tuple[str, ...], Future[subprocess.CompletedProcess[str]]]]:
+    """The selected bad-argument commands, started up front and run side by side (separate
+    processes that depend on no other, mostly Python's start-up); each test checks its own."""
+    selected = [
+        item.callspec.params["args"]
+        for item in request.session.items
+        if item.path == request.path
+        and hasattr(item, "callspec")
+        and "args" in item.callspec.params
+    ]
+    with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 1)) as pool:
+        yield {args: pool.submit(glovectl, *args, timeout=120) for args in selected}
+
+
+@pytest.mark.parametrize("args", BAD_ARGUMENTS)
+def test_bad_arguments_are_one_line_and_exit_2(
+    args: tuple[str, ...],
+    bad_runs: dict[tuple[str, ...], Future[subprocess.CompletedProcess[str]]],
+) -> None:
+    out = bad_runs[args].result()
     assert out.returncode == 2, (out.returncode, out.stderr)
     assert "Traceback" not in out.stderr and len(out.stderr.strip().splitlines()) == 1
     assert "fix:" in out.stderr
