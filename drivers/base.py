@@ -356,6 +356,10 @@ class Lexer:
     became part of a valid frame are also summed in ``skipped_garbage_bytes``.
     """
 
+    #: ``pop()`` on an empty buffer returns None and changes nothing (no frames queued
+    #: outside ``buf``): :meth:`StreamGlove._read_frame` then skips that call before a read
+    empty_pops_nothing: ClassVar[bool] = False
+
     def __init__(self, counters: collections.Counter[str] | None = None) -> None:
         self.counters: collections.Counter[str] = (
             counters if counters is not None else collections.Counter()
@@ -428,12 +432,18 @@ class StreamGlove(Glove):
 
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
         lexer = self.lexer
-        fields = lexer.pop()
+        # on a streaming glove's every read the buffer is empty: no pop before the read then,
+        # and the bytes go into the buffer without a call (unless the lexer's feed is its own)
+        fields = lexer.pop() if lexer.buf or not lexer.empty_pops_nothing else None
+        plain_feed = type(lexer).feed is Lexer.feed
         while fields is None:
             data = self.transport.read(deadline_ns)
             if not data:
                 return None
-            lexer.feed(data)
+            if plain_feed:
+                lexer.buf += data
+            else:
+                lexer.feed(data)
             fields = lexer.pop()
             # a stream of pure garbage must not hold read() past its deadline (the clock is
             # read only when the bytes made no frame)

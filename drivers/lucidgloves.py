@@ -273,6 +273,8 @@ def guess_max_value(values: dict[str, int | None], current: int | None) -> tuple
 class LucidLexer(Lexer):
     """Splits the stream at ``\\n`` and decodes each line (alpha or legacy)."""
 
+    empty_pops_nothing: ClassVar[bool] = True  # pop() of an empty buffer: None, nothing counted
+
     def __init__(self, counters: Any = None, max_value: int | None = None) -> None:
         super().__init__(counters)
         if max_value not in (None, 1023, 4095) and not (

@@ -280,6 +280,8 @@ class VHandLexer(Lexer):
     kept in ``self.id_replies`` (decoded dicts); finger-less frames in ``self.last_sample``.
     """
 
+    empty_pops_nothing: ClassVar[bool] = True  # pop() of an empty buffer: None, nothing counted
+
     def __init__(self, counters: Any = None) -> None:
         super().__init__(counters)
         # the general path counts garbage (0 bytes too) on its every turn; the frame path
