@@ -16,7 +16,12 @@ CLOCK_MONOTONIC is system-wide, so the two are comparable. Also measured: CPU of
 process (all its threads, Zenoh's included) as % of one core, and its resident memory.
 
     python bench/bench_end_to_end.py [--seconds 10] [--fast-seconds 5] [--repeats 2]
-                                     [--only LABEL ...]
+                                     [--only LABEL ...] [--protocol dg5-vhand]
+
+``--protocol`` runs the same settings on another protocol's fake (``lucidgloves``,
+``5dt-serial``), the reference reader reading that protocol's frames (a line, answered with
+``\n`` as the LucidGloves firmware needs; 9 bytes after the 5DT's start command). Their frames
+carry no counter, so those runs give CPU, rate and memory, not latency (the rows say "n/a").
 
 Every setting runs ``--repeats`` times, the settings alternated so that all see the same
 drift of the machine's speed, and each figure pools its runs: gloved and the reference reader,
@@ -58,8 +63,12 @@ CLK_TCK = os.sysconf("SC_CLK_TCK")
 FAKE_RT_PRIORITY = 20  # above gloved.daemon.sched.RT_PRIORITY
 
 
-def run_fake(rate: float, log_path: str, baud: int | None = None) -> int:
-    """Child mode: a fake VHand; prints its pty path; on SIGTERM writes counter,t_ns lines."""
+def run_fake(
+    rate: float, log_path: str, baud: int | None = None, protocol: str = "dg5-vhand"
+) -> int:
+    """Child mode: a fake glove (a VHand unless ``protocol`` names another); prints its pty
+    path; on SIGTERM writes counter,t_ns lines."""
+    from gloved.drivers import registry
     from gloved.drivers.fake import FakeGlove
     from gloved.drivers.vhand import VHandFake
 
@@ -70,7 +79,12 @@ def run_fake(rate: float, log_path: str, baud: int | None = None) -> int:
     # write's timestamp (and every latency looks shorter than it is) or the load delays it.
     with contextlib.suppress(OSError, AttributeError):
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(FAKE_RT_PRIORITY))
-    with FakeGlove(VHandFake(glove_id=0x42), rate_hz=rate, log_limit=2_000_000, baud=baud) as fake:
+    proto = (
+        VHandFake(glove_id=0x42)
+        if registry.canonical(protocol) == "dg5-vhand"
+        else registry.fake_protocol_class(protocol)()
+    )
+    with FakeGlove(proto, rate_hz=rate, log_limit=2_000_000, baud=baud) as fake:
         fake.start()
         print(fake.path, flush=True)
         stop.wait()
@@ -81,15 +95,20 @@ def run_fake(rate: float, log_path: str, baud: int | None = None) -> int:
     return 0
 
 
-def run_reference(path: str, endpoint: str) -> int:
+def run_reference(path: str, endpoint: str, protocol: str = "dg5-vhand") -> int:
     """Child mode: the minimal reference reader, what any glove-to-Zenoh bridge must do at
     least: read a VHand frame with pyserial, pack it with msgpack, put it on Zenoh. No
-    estimate, no checks; the subscriber takes the frame counter from the bytes."""
+    estimate, no checks; the subscriber takes the frame counter from the bytes. Another
+    ``protocol``: a LucidGloves line (answered, as the firmware waits for it) or a 5DT Data
+    Glove 5 frame (9 bytes, after ``D`` starts the stream)."""
     import msgpack
     import serial
     import zenoh
 
+    from gloved.drivers import registry
     from gloved.drivers.vhand import encode_start
+
+    protocol = registry.canonical(protocol)
 
     signal.signal(signal.SIGTERM, lambda *a: os._exit(0))
     conf = zenoh.Config()
@@ -98,7 +117,25 @@ def run_reference(path: str, endpoint: str) -> int:
     mono = time.monotonic_ns
     with zenoh.open(conf) as session:
         pub = session.declare_publisher("gloved/reference/pose", express=True)
-        port = serial.Serial(path, 115200)
+        port = serial.Serial(path, registry.spec(protocol).baudrate)
+        if protocol == "lucidgloves":
+            # whatever is waiting, split at "\n" (pyserial's readline reads byte by byte)
+            rest = b""
+            while True:
+                rest += port.read(max(1, port.in_waiting))
+                while b"\n" in rest:
+                    frame, rest = rest.split(b"\n", 1)
+                    t_read = mono()
+                    port.write(b"\n")
+                    pub.put(
+                        msgpack.packb({"frame": frame, "t_mono_ns": t_read, "t_pub_ns": mono()})
+                    )
+        if protocol == "5dt-serial":
+            port.write(b"D")
+            while True:
+                frame = port.read(9)
+                t_read = mono()
+                pub.put(msgpack.packb({"frame": frame, "t_mono_ns": t_read, "t_pub_ns": mono()}))
         port.write(encode_start(1))
         while True:
             head = port.read(3)  # $ CMD LEN, then LEN bytes
@@ -179,6 +216,7 @@ def measure(
     baud: int | None = None,
     load: int = 0,
     rt_subscriber: bool = False,
+    protocol: str = "dg5-vhand",
 ) -> dict[str, Any]:
     """One run: a fake at ``rate`` (``baud``: its link, None the protocol's, 0 unpaced),
     the subscriber's link to the server ``transport`` ("tcp", "lowlatency" or "unix"),
@@ -189,7 +227,7 @@ def measure(
         if rt_subscriber:
             _all_threads(os.SCHED_FIFO, 10)
         try:
-            return _measure(rate, seconds, tmp, transport, server, baud)
+            return _measure(rate, seconds, tmp, transport, server, baud, protocol)
         finally:
             if rt_subscriber:
                 _all_threads(os.SCHED_OTHER, 0)
@@ -203,11 +241,18 @@ def _all_threads(policy: int, priority: int) -> None:
 
 
 def _measure(
-    rate: float, seconds: float, tmp: pathlib.Path, transport: str, server: str, baud: int | None
+    rate: float,
+    seconds: float,
+    tmp: pathlib.Path,
+    transport: str,
+    server: str,
+    baud: int | None,
+    protocol: str = "dg5-vhand",
 ) -> dict[str, Any]:
     import zenoh
 
     from gloved.daemon.config import enable_lowlatency
+    from gloved.drivers import registry
     from gloved.drivers.vhand import decode_sampling
     from gloved.testing import free_port
 
@@ -228,6 +273,7 @@ def _measure(
             str(rate),
             str(log_path),
             "" if baud is None else str(baud),
+            protocol,
         ],
         stdout=subprocess.PIPE,
         text=True,
@@ -237,7 +283,7 @@ def _measure(
     path = fake.stdout.readline().strip()
     if server == "reference":
         daemon = subprocess.Popen(
-            [sys.executable, __file__, "--reference", path, ep], cwd=ROOT, text=True
+            [sys.executable, __file__, "--reference", path, ep, protocol], cwd=ROOT, text=True
         )
     else:
         daemon = subprocess.Popen(
@@ -248,7 +294,7 @@ def _measure(
                 "--config",
                 str(config),
                 "--port",
-                f"vhand:{path}",
+                f"{protocol}:{path}",
                 "--no-calibrate",
                 "--profile-dir",
                 str(tmp / "profiles"),
@@ -313,10 +359,14 @@ def _measure(
             c, t = line.split()
             sent[int(c)] = int(t)
     window = [(t, msgpack.unpackb(b)) for t, b in received[start_n:end_n]]
-    if server == "reference":  # the counter is in the frame's clock field
+    counted = registry.canonical(protocol) == "dg5-vhand"  # frames carry the fake's counter
+    if server == "reference" and counted:  # the counter is in the frame's clock field
         window = [(t, p) for t, p in window if len(p["frame"]) > 20]  # not the start's reply
         for _, p in window:
             p["device_seq"] = decode_sampling(p["frame"])["clock"]
+    if not counted:  # no counter to match a pose to the fake's write: CPU and rate only
+        for _, p in window:
+            p["device_seq"] = None
     matched = [(t, p) for t, p in window if p["device_seq"] in sent]
     lat = sorted(t - sent[p["device_seq"]] for t, p in matched)
     # where the time goes (p50 of each segment): pty write -> driver read -> put -> callback
@@ -324,7 +374,7 @@ def _measure(
     seg_daemon = sorted(p["t_pub_ns"] - p["t_mono_ns"] for _, p in matched)
     seg_zenoh = sorted(t - p["t_pub_ns"] for t, p in matched)
     read_sub = sorted(t - p["t_mono_ns"] for t, p in matched)  # the issue's loaded figure
-    dev = [p["device_seq"] for _, p in window]
+    dev = [p["device_seq"] for _, p in window if p["device_seq"] is not None]
     missing = (dev[-1] - dev[0] + 1 - len(set(dev))) if dev else 0
     out_of_order = sum(1 for a, b in itertools.pairwise(dev) if b <= a)
     return {
@@ -414,11 +464,12 @@ def pooled(runs: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def main() -> int:
-    if len(sys.argv) in (4, 5) and sys.argv[1] == "--fake":
-        baud = int(sys.argv[4]) if len(sys.argv) == 5 and sys.argv[4] else None
-        return run_fake(float(sys.argv[2]), sys.argv[3], baud)
-    if len(sys.argv) == 4 and sys.argv[1] == "--reference":
-        return run_reference(sys.argv[2], sys.argv[3])
+    if len(sys.argv) in (4, 5, 6) and sys.argv[1] == "--fake":
+        baud = int(sys.argv[4]) if len(sys.argv) >= 5 and sys.argv[4] else None
+        protocol = sys.argv[5] if len(sys.argv) == 6 else "dg5-vhand"
+        return run_fake(float(sys.argv[2]), sys.argv[3], baud, protocol)
+    if len(sys.argv) in (4, 5) and sys.argv[1] == "--reference":
+        return run_reference(*sys.argv[2:])
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="100 Hz measurement window")
     ap.add_argument("--fast-seconds", type=float, default=5.0, help="1 kHz measurement window")
@@ -433,6 +484,12 @@ def main() -> int:
         type=int,
         default=os.cpu_count() or 2,
         help="busy-loop processes of the loaded runs (default: one per core)",
+    )
+    ap.add_argument(
+        "--protocol",
+        default="dg5-vhand",
+        help="the fake glove's protocol (dg5-vhand, lucidgloves, 5dt-serial); "
+        "only dg5-vhand frames carry a counter, so only it gives latency figures",
     )
     ap.add_argument(
         "--pose-only",
@@ -504,14 +561,30 @@ def main() -> int:
                         baud=baud,
                         load=load,
                         rt_subscriber="real-time" in label,
+                        protocol=args.protocol,
                     )
                 )
     res = {label: pooled(r) for label, r in runs.items()}
     for label, r in res.items():
         print(f"{label}: " + str(r), file=sys.stderr)
+    from gloved.drivers import registry
+
+    # only the VHand fake's frames carry its counter: the other protocols give no latency
+    counted = registry.canonical(args.protocol) == "dg5-vhand"
+    if not counted:
+        res = {f"{label} ({args.protocol})": r for label, r in res.items()}
     print("| benchmark | figure | target |")
     print("|---|---|---|")
     for label, r in res.items():
+        split = ", ".join(f"{k} {v:.1f} %" for k, v in r["threads_pct"].items())
+        cpu_target = "≤ 2 %" if label == "100 Hz" else "≤ 10 %" if label == "1 kHz" else "-"
+        who = "reference reader" if "reference" in label else "gloved"
+        if not counted:
+            print(
+                f"| {who} CPU, {label} (load {r['load']:.1f}) | {r['cpu_pct']:.1f} % of a core "
+                f"({split}); {r['rate_hz']:.0f} frames/s | - |"
+            )
+            continue
         target = "≤ 0.30 / 0.8 ms" if label == "100 Hz" else "-"
         print(
             f"| end to end {label}: fake byte → subscriber, p50 / p99 / max ({r['frames']} "
@@ -535,9 +608,6 @@ def main() -> int:
             f"(load {r['load']:.1f}) | {rd:.3f} ({rd99:.2f}) / {dm:.3f} ({dm99:.2f}) / "
             f"{zn:.3f} ({zn99:.2f}) ms | - |"
         )
-        split = ", ".join(f"{k} {v:.1f} %" for k, v in r["threads_pct"].items())
-        cpu_target = "≤ 2 %" if label == "100 Hz" else "≤ 10 %" if label == "1 kHz" else "-"
-        who = "reference reader" if "reference" in label else "gloved"
         print(
             f"| {who} CPU, {label} (load {r['load']:.1f}) | {r['cpu_pct']:.1f} % of a core "
             f"({split}) | {cpu_target} |"
@@ -546,9 +616,17 @@ def main() -> int:
         ref_label = (
             label.replace(" loaded", "") + " reference" + (" loaded" if "loaded" in label else "")
         )
+        if not counted:
+            label, ref_label = f"{label} ({args.protocol})", f"{ref_label} ({args.protocol})"
         if label not in res or ref_label not in res:
             continue
         g, ref = res[label], res[ref_label]
+        if not counted:
+            print(
+                f"| gloved / reference reader, {label}: CPU (load {g['load']:.1f} / "
+                f"{ref['load']:.1f}) | {g['cpu_pct'] / ref['cpu_pct']:.2f}× | ≤ 1.5× |"
+            )
+            continue
         print(
             f"| gloved / reference reader, {label}: p50, p99, CPU (load {g['load']:.1f} / "
             f"{ref['load']:.1f}) | {g['p50_ms'] / ref['p50_ms']:.2f}×, "
@@ -556,7 +634,7 @@ def main() -> int:
             "≤ 1.1×, -, ≤ 1.5× |"
         )
     for label in ("100 Hz", "100 Hz loaded"):
-        if label not in res:
+        if label not in res or not counted:
             continue
         print(
             f"| estimate_plain in the daemon, {label}: median of the 1 s windows' p50 "
