@@ -108,15 +108,22 @@ def test_glovectl_against_a_running_daemon(tmp_path: pathlib.Path) -> None:
                 return False
 
             assert wait_for(streaming, 20, 0.2), daemon.log
-            out = glovectl("status", "--connect", ep)
+            # status, watch and record only read: run side by side, as three users would
+            rec = tmp_path / "rec.csv"
+            with ThreadPoolExecutor(max_workers=3) as pool:
+                status = pool.submit(glovectl, "status", "--connect", ep)
+                watch = pool.submit(glovectl, "watch", "--connect", ep, "--seconds", "2", "--plain")
+                record = pool.submit(
+                    glovectl, "record", str(rec), "--connect", ep, "--seconds", "1.5"
+                )
+            out = status.result()
             assert GLOVE in out.stdout and "latency read->put" in out.stdout
 
-            out = glovectl("watch", "--connect", ep, "--seconds", "2", "--plain")
+            out = watch.result()
             assert out.returncode == 0, out.stderr
             assert GLOVE in out.stdout and "angles" in out.stdout
 
-            rec = tmp_path / "rec.csv"
-            out = glovectl("record", str(rec), "--connect", ep, "--seconds", "1.5")
+            out = record.result()
             assert out.returncode == 0, out.stderr
             rows = list(csv.DictReader(rec.open()))
             assert len(rows) > 50
