@@ -34,8 +34,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.stats
 from numpy.typing import NDArray
+
+# The distributions are scipy.special's (the functions scipy.stats' t.sf, chi2.sf and
+# chi2.ppf call), imported where used: scipy.stats costs every process that imports this
+# module 1.1 s (every glovectl command did, through gloved.modelling.fitting), scipy.special
+# 0.4 s, and only the tests themselves need either.
 
 
 @dataclass(frozen=True)
@@ -68,7 +72,9 @@ def student_t_test(
     denom = math.sqrt(ue * (1.0 / m + 1.0 / n))
     t0 = abs(diff) / denom if denom > 0 else (0.0 if diff == 0 else math.inf)  # eq 17
     df = m + n - 2
-    p = float(2.0 * scipy.stats.t.sf(t0, df))
+    import scipy.special
+
+    p = float(2.0 * scipy.special.stdtr(df, -t0))  # 2 P(T >= t0)
     return TTestResult(t0=t0, df=df, p_value=min(1.0, p), mean_difference=diff)
 
 
@@ -96,7 +102,9 @@ class BoxMResult:
 
 def box_m_threshold(q: int = 5, alpha: float = 0.001) -> float:
     """chi-square threshold for Box's M with q variables: chi2.ppf(1-alpha, q(q+1)/2)."""
-    return float(scipy.stats.chi2.ppf(1.0 - alpha, q * (q + 1) // 2))
+    import scipy.special
+
+    return float(scipy.special.chdtri(q * (q + 1) // 2, alpha))  # chi2.ppf(1 - alpha, df)
 
 
 def covariance(samples: NDArray[np.float64], ddof: int = 0) -> NDArray[np.float64]:
@@ -132,7 +140,10 @@ def box_m_from_cov(
     if np.any(cond > 1e12):
         return BoxMResult(math.nan, math.nan, k, df, math.nan, threshold, alpha, False)
     stat = k * v_prime  # eq 34
-    p = float(scipy.stats.chi2.sf(stat, df))
+    import scipy.special
+
+    # chi2.sf(stat, df); chdtrc is NaN below 0, where sf is 1 (k < 0 for very small groups)
+    p = float(scipy.special.chdtrc(df, stat)) if stat > 0 else 1.0
     return BoxMResult(stat, v_prime, k, df, p, threshold, alpha, True)
 
 
