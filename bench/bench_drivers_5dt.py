@@ -39,13 +39,21 @@ N_FRAMES = 20_000
 SKIP = 10
 
 
-def _throughput(stream: bytes, decode, n_frames: int) -> float:
+#: garbage bytes go in every GARBAGE_EVERY frames
+GARBAGE_EVERY = 50
+
+
+def _throughput(stream: bytes, decode, n_frames: int, lost_per_burst: int = 0) -> float:
+    """Frames a second through ``decode`` in 4096-byte reads; ``lost_per_burst``: frames the
+    lexer drops by design beside each garbage burst (the 8-bit 5DT frame on either side of
+    skipped bytes, drivers/fivedt_lexers.py: an impostor sits next to its garbage)."""
     t0 = time.perf_counter()
     got = 0
     for k in range(0, len(stream), 4096):
         got += len(decode(stream[k : k + 4096]))
     dt = time.perf_counter() - t0
-    assert got >= n_frames - 2, (got, n_frames)
+    expected = n_frames - lost_per_burst * (n_frames // GARBAGE_EVERY)
+    assert got >= expected - 2, (got, expected, n_frames)
     return n_frames / dt
 
 
@@ -56,7 +64,7 @@ def bench_decode() -> list[tuple[str, str, str]]:
         v = UltraVariant(packing, checksum)
         stream = b"".join(
             encode_ultra_packet([rng.randint(0, 4095) for _ in range(16)], 0x10, 1, v)
-            + (b"\x00\x01" if i % 50 == 0 else b"")
+            + (b"\x00\x01" if i % GARBAGE_EVERY == 0 else b"")
             for i in range(N_FRAMES)
         )
         pinned = FiveDTUltraSerialLexer(packing, checksum)
@@ -72,11 +80,11 @@ def bench_decode() -> list[tuple[str, str, str]]:
     for tail in (None, 0x55):
         stream = b"".join(
             encode_serial_frame([rng.randint(0, 255) for _ in range(7)], tail)
-            + (b"\x00\x01" if i % 50 == 0 else b"")
+            + (b"\x00\x01" if i % GARBAGE_EVERY == 0 else b"")
             for i in range(N_FRAMES)
         )
         lexer = FiveDTSerialLexer()
-        fps = _throughput(stream, lexer.decode, N_FRAMES)
+        fps = _throughput(stream, lexer.decode, N_FRAMES, lost_per_burst=2)
         rows.append(
             (
                 f"5dt-serial (Data Glove 5) decode, {9 if tail is None else 10}-byte frames",
