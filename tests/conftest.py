@@ -8,6 +8,8 @@ import pathlib
 import re
 import threading
 import time
+from collections.abc import Callable
+from typing import Any
 
 import pytest
 
@@ -31,6 +33,24 @@ def real_data_dir() -> pathlib.Path:
 #: what makes a test module a system test: a pty, a Zenoh session, another process, or the
 #: helpers that start fake gloves and daemons
 _SYSTEM = re.compile(r"\b(zenoh|pty|openpty|subprocess|FakeGlove|daemon_helpers|helpers_drivers)\b")
+
+
+@pytest.fixture(scope="module")
+def selected_params(request: pytest.FixtureRequest) -> Callable[[str], list[Any]]:
+    """``selected_params(name)``: the values of parameter ``name`` of this module's tests that
+    were selected to run, in order (for a module fixture that starts every selected case's
+    command up front, so that ``-k`` or one test's id starts only what it checks)."""
+
+    def values(name: str) -> list[Any]:
+        return [
+            item.callspec.params[name]
+            for item in request.session.items
+            if item.path == request.path
+            and hasattr(item, "callspec")
+            and name in item.callspec.params
+        ]
+
+    return values
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -9,8 +9,9 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
 
 import pytest
 from daemon_helpers import (
@@ -199,17 +200,11 @@ BAD_ARGUMENTS = [
 
 @pytest.fixture(scope="module")
 def bad_runs(
-    request: pytest.FixtureRequest,
+    selected_params: Callable[[str], list[Any]],
 ) -> Iterator[dict[tuple[str, ...], Future[subprocess.CompletedProcess[str]]]]:
     """The selected bad-argument commands, started up front and run side by side (separate
     processes that depend on no other, mostly Python's start-up); each test checks its own."""
-    selected = [
-        item.callspec.params["args"]
-        for item in request.session.items
-        if item.path == request.path
-        and hasattr(item, "callspec")
-        and "args" in item.callspec.params
-    ]
+    selected = selected_params("args")
     with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 1)) as pool:
         yield {args: pool.submit(glovectl, *args, timeout=120) for args in selected}
 

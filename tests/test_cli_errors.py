@@ -8,8 +8,9 @@ import os
 import pathlib
 import subprocess
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any
 
 import pytest
 
@@ -84,19 +85,13 @@ def run_case(argv: list[str], files: dict[str, str]) -> subprocess.CompletedProc
 
 @pytest.fixture(scope="module")
 def runs(
-    request: pytest.FixtureRequest, files: dict[str, str]
+    selected_params: Callable[[str], list[Any]], files: dict[str, str]
 ) -> Iterator[dict[str, Future[subprocess.CompletedProcess[str]]]]:
     """Every selected case's command, started up front and run a few at a time: each is a
     process of its own that depends on no other, and most of its time is Python's start-up, so
     running them side by side keeps the module's wall time down; each test checks its own."""
     argv = {c[0]: c[1] for c in CASES}
-    selected = [
-        item.callspec.params["case"]
-        for item in request.session.items
-        if item.path == request.path
-        and hasattr(item, "callspec")
-        and "case" in item.callspec.params
-    ]
+    selected = selected_params("case")
     with ThreadPoolExecutor(max_workers=max(2, os.cpu_count() or 1)) as pool:
         yield {case: pool.submit(run_case, argv[case], files) for case in selected}
 
