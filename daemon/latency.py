@@ -1,9 +1,9 @@
 """Per-frame stage timings and the once-a-second latency report of one glove.
 
-The reader records three ``CLOCK_MONOTONIC`` stamps per frame (read, estimate done, put
-returned) — one tuple appended to :attr:`LatencyMonitor.stamps` (:meth:`LatencyMonitor.record`
-without the call), nothing else on the frame path; the stage durations are computed once per
-window by :meth:`LatencyMonitor.report` (checked by :meth:`LatencyMonitor.due`).
+The reader calls :meth:`LatencyMonitor.record` with three ``CLOCK_MONOTONIC`` stamps per frame
+(read, estimate done, put returned) — one tuple appended, nothing else on the frame path — and
+:meth:`LatencyMonitor.due` / :meth:`LatencyMonitor.report` once per window; the stage durations
+are computed in the report.
 """
 
 from __future__ import annotations
@@ -39,8 +39,7 @@ class LatencyMonitor:
     def __init__(self, window_s: float = 1.0, p99_bound_ns: int = 1_000_000) -> None:
         self.window_ns = int(window_s * 1e9)
         self.p99_bound_ns = int(p99_bound_ns)
-        #: ``(t_read_ns, t_est_ns, t_put_ns)`` of each frame of the window (the reader appends
-        #: to it directly; the list object stays the same across windows)
+        #: ``(t_read_ns, t_est_ns, t_put_ns)`` of each frame of the window
         self.stamps: list[tuple[int, int, int]] = []
         self.window_start_ns = time.monotonic_ns()
         self.last_warning: str | None = None

@@ -355,13 +355,11 @@ class PortWorker(threading.Thread):
         to_model = self._to_model if self._to_model.counts else None
         ritual = self._ritual
         # the loop reads locals: a reader at glove rate wakes with its caches cold, where every
-        # attribute lookup and call costs several times its warm price; the checks that are
-        # false on almost every turn (a ritual, a reload's new user, the window's end) read an
-        # attribute instead of calling a method, and a frame costs no clock read of its own
-        # (the read's stamp, then the put's, are the loop's "now")
+        # attribute lookup and call costs several times its warm price; a frame costs no clock
+        # read of its own (the read's stamp, then the put's, are the loop's "now")
         monotonic_ns, read = time.monotonic_ns, glove.read
         stop_set, quit_set = self.stop_event.is_set, self._quit.is_set
-        record = monitor.stamps.append  # monitor.record(t_read, t_est, t_put), without a call
+        record, due = monitor.record, monitor.due
         self.beat_ns = monotonic_ns()
         while not (stop_set() or quit_set()):  # self._stopping()
             try:
@@ -381,12 +379,12 @@ class PortWorker(threading.Thread):
                 else:
                     t_est = monotonic_ns()
                     now = send(frame, e, t_est)  # the monotonic ns after the put
-                    record((frame.t_read_ns, t_est, now))
+                    record(frame.t_read_ns, t_est, now)
                     fed = (frame.t_read_ns, raw_m)
                 self.beat_ns = now
-            if ritual.ritual is not None:  # ritual.running
+            if ritual.running:
                 est = self._ritual_step(ch, info, model, est, fed, now)
-            if ch.profile_stale and ritual.ritual is None and ch.take_profile_stale():
+            if not ritual.running and ch.take_profile_stale():
                 est = self._reload_profile(ch, info, model, est)
             request = ch.take_request()
             if request is not None:
@@ -397,7 +395,7 @@ class PortWorker(threading.Thread):
                     hold_s=request.hold_s,
                     fallback=ch.profile,
                 )
-            if now - monitor.window_start_ns >= monitor.window_ns:  # monitor.due(now)
+            if due(now):
                 self._end_window(ch, glove, monitor, now, info.nominal_rate_hz)
         return "stopped"
 

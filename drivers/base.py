@@ -432,25 +432,19 @@ class StreamGlove(Glove):
 
     def _read_frame(self, deadline_ns: int) -> dict[str, Any] | None:
         lexer = self.lexer
-        # on a streaming glove's every read the buffer is empty: no pop before the read then,
-        # and the bytes go into the buffer without a call (unless the lexer's feed is its own)
+        # on a streaming glove's every read the buffer is empty: no pop before the read then
         fields = lexer.pop() if lexer.buf or not lexer.empty_pops_nothing else None
-        plain_feed = type(lexer).feed is Lexer.feed
         while fields is None:
             data = self.transport.read(deadline_ns)
             if not data:
                 return None
-            if plain_feed:
-                lexer.buf += data
-            else:
-                lexer.feed(data)
+            lexer.feed(data)
             fields = lexer.pop()
             # a stream of pure garbage must not hold read() past its deadline (the clock is
             # read only when the bytes made no frame)
             if fields is None and time.monotonic_ns() >= deadline_ns:
                 return None
-        if type(self)._after_frame is not StreamGlove._after_frame:  # the hook is overridden
-            self._after_frame(fields)
+        self._after_frame(fields)
         return fields
 
     def close(self) -> None:

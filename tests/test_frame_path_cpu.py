@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import random
+from collections.abc import Iterator
 
 import pytest
 
@@ -54,6 +55,15 @@ def _vhand_stream(rng: random.Random, n: int) -> bytes:
     return bytes(out)
 
 
+def _chunks(rng: random.Random, data: bytes, sizes: tuple[int, ...]) -> Iterator[bytes]:
+    """``data`` in consecutive pieces of sizes drawn from ``sizes`` (reads as a pty gives them)."""
+    i = 0
+    while i < len(data):
+        step = rng.choice(sizes)
+        yield data[i : i + step]
+        i += step
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_vhand_frame_path_pops_what_the_general_path_pops(seed: int) -> None:
     rng = random.Random(seed)
@@ -61,11 +71,7 @@ def test_vhand_frame_path_pops_what_the_general_path_pops(seed: int) -> None:
     fast, general = VHandLexer(), VHandLexer()
     got_fast: list[object] = []
     got_general: list[object] = []
-    i = 0
-    while i < len(data):
-        step = rng.choice((1, 3, 17, 40, 41, 200, 4096))
-        chunk = data[i : i + step]
-        i += step
+    for chunk in _chunks(rng, data, (1, 3, 17, 40, 41, 200, 4096)):
         fast.feed(chunk)
         general.feed(chunk)
         while (f := fast.pop()) is not None:
@@ -218,12 +224,9 @@ def test_fivedt_serial_lexer_skips_only_scans_that_find_nothing(seed: int, frame
     fast, slow = FiveDTSerialLexer(), _AlwaysScan()
     got_fast: list[object] = []
     got_slow: list[object] = []
-    i = 0
-    while i < len(data):
-        step = rng.choice((1, 4, 9, 10, 10, 19, 64))
+    for chunk in _chunks(rng, data, (1, 4, 9, 10, 10, 19, 64)):
         for lx in (fast, slow):
-            lx.feed(data[i : i + step])
-        i += step
+            lx.feed(chunk)
         for _ in range(rng.choice((1, 2, 3))):
             got_fast.append(fast.pop())
             got_slow.append(slow.pop())
